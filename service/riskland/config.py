@@ -1,0 +1,251 @@
+"""One typed configuration for every parameter of the method, loaded from TOML.
+
+Each field carries its documentation, unit and valid range in its metadata, so the loader can
+reject an unknown key or an out-of-range value with a message that names the key, and
+`riskland config` can print the documented defaults.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, get_type_hints
+
+from riskland.errors import ConfigError
+
+
+def param(
+    default: Any,
+    doc: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    choices: tuple[str, ...] | None = None,
+) -> Any:
+    """A documented config field; `lo`/`hi` bound it (inclusive unless `lo_open`)."""
+    return field(
+        default=default,
+        metadata={"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices},
+    )
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    width_px: int = param(640, "Image width.", lo=16, hi=8192)
+    height_px: int = param(360, "Image height.", lo=16, hi=8192)
+    hfov_deg: float = param(82.1, "Horizontal field of view (VIVA-SAFELAND's camera).", lo=1.0, hi=170.0)
+    mount: str = param(
+        "body",
+        "'body': fixed to the airframe, tilts with it. 'gimbal': held nadir, turns with yaw only.",
+        choices=("body", "gimbal"),
+    )
+
+
+@dataclass(frozen=True)
+class MemoryConfig:
+    resolution_m: float = param(0.1, "Ground size of one cell of the global risk map.", lo=0.01, hi=2.0)
+    size_cells: int = param(
+        2048,
+        "Side of the square scrolling window, in cells; bounds memory to size_cells² bytes.",
+        lo=64,
+        hi=16384,
+    )
+
+
+@dataclass(frozen=True)
+class RiskConfig:
+    high_level: int = param(3, "γ_r: risk level counted as high risk by the metrics.", lo=1, hi=4)
+    unknown_level: int = param(4, "Risk given to ground never seen; unknown ground is not safe.", lo=0, hi=4)
+    safe_max: float = param(
+        1.5,
+        "Largest expanded risk at the chosen spot for it to count as a safe spot.",
+        lo=0.0,
+        hi=4.0,
+    )
+
+
+@dataclass(frozen=True)
+class ExpansionConfig:
+    switch_altitude_m: float = param(30.0, "Above it: large Gaussian only. Below: dilation, then moderate Gaussian.", lo=0.0, lo_open=True)
+    large_sigma_m: float = param(2.0, "σ of the large Gaussian (above the switch altitude).", lo=0.0)
+    moderate_sigma_m: float = param(0.5, "σ of the moderate Gaussian (below the switch altitude).", lo=0.0)
+    dilation_high_m: float = param(1.5, "k_d at the switch altitude: dilation radius.", lo=0.0)
+    dilation_low_m: float = param(0.3, "k_d at the ground; k_d(z) shrinks linearly towards it.", lo=0.0)
+
+
+@dataclass(frozen=True)
+class SelectionConfig:
+    alpha: float = param(1.0, "α: weight of the expanded risk in the cost V.", lo=0.0)
+    beta_per_m: float = param(0.05, "β: cost per metre of ground distance from the point below the vehicle.", lo=0.0)
+    alternatives: int = param(3, "How many next-best distinct spots to report.", lo=0, hi=16)
+    separation_m: float = param(3.0, "Least ground distance between reported spots.", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class StabilizerConfig:
+    window: int = param(10, "N: how many recent candidates are averaged into p̄.", lo=1, hi=1000)
+    consistency_steps: int = param(10, "M: steps with ‖p̄ − c‖ < τ needed before descending.", lo=1, hi=1000)
+    tau_m: float = param(1.0, "τ: radius on the ground within which p̄ counts as below the vehicle.", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    tilt_limit_deg: float = param(20.0, "Largest commanded roll or pitch.", lo=1.0, hi=45.0)
+    horizontal_kp: float = param(0.065, "Tilt per metre of horizontal error (rad/m).", lo=0.0)
+    horizontal_kd: float = param(0.11, "Tilt per m/s of horizontal speed (rad·s/m), on the measurement.", lo=0.0)
+    horizontal_error_limit_m: float = param(8.0, "Horizontal error is clipped to this, which caps approach speed.", lo=0.0, lo_open=True)
+    altitude_kp: float = param(1.0, "Climb rate per metre of altitude error (1/s).", lo=0.0)
+    altitude_kd: float = param(0.2, "Climb rate per m/s of vertical speed, on the measurement.", lo=0.0)
+    derivative_tau_s: float = param(0.1, "Time constant of the low-pass filter on every derivative.", lo=0.0)
+    max_climb_m_s: float = param(2.0, "Largest commanded climb rate.", lo=0.0, lo_open=True)
+    max_descent_m_s: float = param(2.0, "Largest commanded descent rate.", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class DescentConfig:
+    rate_m_s: float = param(1.5, "Δz per second: how fast the altitude target drops while consistent.", lo=0.0, lo_open=True)
+    max_lead_m: float = param(2.0, "The altitude target never runs further than this below the vehicle.", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class LanderConfig:
+    final_altitude_m: float = param(2.0, "Below it control is handed to the autopilot's own land mode.", lo=0.0, lo_open=True)
+    takeover_timeout_s: float = param(3.0, "Abort if offboard control is not confirmed by then.", lo=0.0, lo_open=True)
+    frame_timeout_s: float = param(1.0, "Abort after this long without a usable camera frame.", lo=0.0, lo_open=True)
+    telemetry_timeout_s: float = param(0.5, "Abort after this long without usable telemetry.", lo=0.0, lo_open=True)
+    search_timeout_s: float = param(20.0, "T: how long to look for a consistent safe spot before the policy applies.", lo=0.0, lo_open=True)
+    no_spot_policy: str = param(
+        "descend_best",
+        "After T without a consistent safe spot: 'descend_best' lands on the best spot seen; "
+        "'climb' climbs to widen the view, up to the ceiling, then descends on the best.",
+        choices=("descend_best", "climb"),
+    )
+    climb_step_m: float = param(5.0, "Climb per application of the 'climb' policy.", lo=0.0, lo_open=True)
+    ceiling_m: float = param(60.0, "Highest altitude the 'climb' policy may reach.", lo=0.0, lo_open=True)
+    abort_mode: str = param("land", "Autopilot mode handed control on ABORT.", choices=("land", "hold"))
+    cancel_mode: str = param("hold", "Autopilot mode handed control on an operator cancel.", choices=("land", "hold"))
+
+
+@dataclass(frozen=True)
+class Config:
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    memory: MemoryConfig = field(default_factory=MemoryConfig)
+    risk: RiskConfig = field(default_factory=RiskConfig)
+    expansion: ExpansionConfig = field(default_factory=ExpansionConfig)
+    selection: SelectionConfig = field(default_factory=SelectionConfig)
+    stabilizer: StabilizerConfig = field(default_factory=StabilizerConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    descent: DescentConfig = field(default_factory=DescentConfig)
+    lander: LanderConfig = field(default_factory=LanderConfig)
+
+
+def _check_value(key: str, value: Any, kind: type, meta: dict[str, Any]) -> Any:
+    if kind is bool or isinstance(value, bool):
+        if kind is not bool or not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected {kind.__name__}, got {value!r}")
+        return value
+    if kind is int:
+        if not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {value!r}")
+    elif kind is float:
+        if not isinstance(value, (int, float)):
+            raise ConfigError(f"{key}: expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{key}: must be finite, got {value!r}")
+    elif kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {value!r}")
+        if meta["choices"] and value not in meta["choices"]:
+            raise ConfigError(f"{key}: must be one of {', '.join(meta['choices'])}; got {value!r}")
+        return value
+    lo, hi = meta["lo"], meta["hi"]
+    if lo is not None and (value <= lo if meta["lo_open"] else value < lo):
+        raise ConfigError(f"{key}: must be {'>' if meta['lo_open'] else '≥'} {lo}, got {value!r}")
+    if hi is not None and value > hi:
+        raise ConfigError(f"{key}: must be ≤ {hi}, got {value!r}")
+    return value
+
+
+def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix.rstrip('.') or 'config'}: expected a table, got {data!r}")
+    hints = get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{prefix}{unknown[0]}: unknown key (known: {', '.join(sorted(fields))})")
+    values: dict[str, Any] = {}
+    for name, value in data.items():
+        kind = hints[name]
+        if dataclasses.is_dataclass(kind):
+            values[name] = _build(kind, value, f"{prefix}{name}.")
+        else:
+            values[name] = _check_value(f"{prefix}{name}", value, kind, fields[name].metadata)
+    return cls(**values)
+
+
+def _cross_checks(config: Config) -> None:
+    ex = config.expansion
+    if config.lander.ceiling_m <= config.lander.final_altitude_m:
+        raise ConfigError("lander.ceiling_m: must be above lander.final_altitude_m")
+    if ex.dilation_low_m > ex.dilation_high_m:
+        raise ConfigError("expansion.dilation_low_m: must not exceed expansion.dilation_high_m (k_d shrinks as the vehicle descends)")
+
+
+def config_from_dict(data: dict[str, Any], source: str = "config") -> Config:
+    """Build a validated Config from a TOML-shaped dict; errors name `source` and the key."""
+    try:
+        config = _build(Config, data, "")
+        _cross_checks(config)
+    except ConfigError as err:
+        raise ConfigError(f"{source}: {err}") from None
+    return config
+
+
+def load_config(path: str | Path | None) -> Config:
+    """Load a TOML file (None gives the defaults). Any key may be left out."""
+    if path is None:
+        return Config()
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read config ({err.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML ({err})") from None
+    return config_from_dict(data, str(path))
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value)
+
+
+def defaults_toml() -> str:
+    """The default configuration as commented TOML: every key, its meaning and its range."""
+    lines = ["# riskland configuration: every key is optional; these are the defaults."]
+    for section in dataclasses.fields(Config):
+        lines += ["", f"[{section.name}]"]
+        for f in dataclasses.fields(section.default_factory()):  # type: ignore[misc]
+            meta = f.metadata
+            bounds = []
+            if meta["lo"] is not None:
+                bounds.append(f"{'>' if meta['lo_open'] else '≥'} {meta['lo']}")
+            if meta["hi"] is not None:
+                bounds.append(f"≤ {meta['hi']}")
+            if meta["choices"]:
+                bounds.append("one of " + ", ".join(meta["choices"]))
+            suffix = f" ({'; '.join(bounds)})" if bounds else ""
+            lines.append(f"# {meta['doc']}{suffix}")
+            lines.append(f"{f.name} = {_toml_value(f.default)}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,68 @@
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from riskland.config import Config, config_from_dict, defaults_toml, load_config
+from riskland.errors import ConfigError
+
+
+def test_no_file_gives_the_defaults() -> None:
+    assert load_config(None) == Config()
+
+
+def test_the_documented_defaults_load_back_as_the_defaults(tmp_path: Path) -> None:
+    path = tmp_path / "defaults.toml"
+    path.write_text(defaults_toml())
+    assert load_config(path) == Config()
+    assert "# α: weight of the expanded risk" in defaults_toml()
+
+
+def test_a_partial_file_overrides_only_what_it_names(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text("[selection]\nalpha = 2\n[lander]\nno_spot_policy = 'climb'\n")
+    config = load_config(path)
+    assert config.selection.alpha == 2.0 and isinstance(config.selection.alpha, float)
+    assert config.lander.no_spot_policy == "climb"
+    assert config.stabilizer == Config().stabilizer
+
+
+@pytest.mark.parametrize(
+    "data, key, words",
+    [
+        ({"selection": {"alpah": 1.0}}, "selection.alpah", "unknown key"),
+        ({"selecton": {}}, "selecton", "unknown key"),
+        ({"stabilizer": {"window": 0}}, "stabilizer.window", "≥ 1"),
+        ({"stabilizer": {"window": 2.5}}, "stabilizer.window", "integer"),
+        ({"stabilizer": {"tau_m": 0}}, "stabilizer.tau_m", "> 0"),
+        ({"camera": {"hfov_deg": 200}}, "camera.hfov_deg", "≤ 170"),
+        ({"camera": {"mount": "wing"}}, "camera.mount", "one of body, gimbal"),
+        ({"control": {"horizontal_kp": "fast"}}, "control.horizontal_kp", "number"),
+        ({"control": {"horizontal_kp": float("nan")}}, "control.horizontal_kp", "finite"),
+        ({"control": {"horizontal_kp": True}}, "control.horizontal_kp", "float"),
+        ({"memory": 5}, "memory", "table"),
+        ({"lander": {"ceiling_m": 1.0}}, "lander.ceiling_m", "final_altitude_m"),
+        ({"expansion": {"dilation_low_m": 3.0}}, "expansion.dilation_low_m", "shrinks"),
+    ],
+)
+def test_a_bad_value_is_refused_naming_the_key(data: dict, key: str, words: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        config_from_dict(data, "site.toml")
+    assert str(err.value).startswith(f"site.toml: {key}")
+    assert words in str(err.value)
+
+
+def test_a_file_that_is_not_toml_names_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "broken.toml"
+    path.write_text("[selection\nalpha = 1")
+    with pytest.raises(ConfigError, match="broken.toml: not valid TOML"):
+        load_config(path)
+
+
+def test_a_missing_file_names_the_file(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="nowhere.toml: cannot read config"):
+        load_config(tmp_path / "nowhere.toml")
+
+
+def test_every_default_is_inside_its_own_range() -> None:
+    config_from_dict(tomllib.loads(defaults_toml()))
