@@ -1,0 +1,1 @@
+"""The risk pipeline: memory, expansion, selection, stabilizer. numpy + OpenCV, no torch, no I/O."""

@@ -1,0 +1,154 @@
+"""The global risk memory: R_global(x) = max(R_global_prev(x), R_k(x)) on a ground-fixed grid.
+
+Cells store `level + 1`, so 0 means "never seen". With that encoding the paper's update is a
+plain pixel-wise maximum: any observation beats "unknown", and a hazard, once seen, is never
+lowered. The grid is a square window of `size_cells` that scrolls (by whole cells, so it stays
+aligned) when the camera footprint leaves it; memory is bounded by `size_cells²` bytes, and
+ground that scrolls out is forgotten, which on a long flight is ground far behind the vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from riskland.config import MemoryConfig
+from riskland.errors import InvalidInputError
+from riskland.geometry import CameraModel, GroundGrid, Pose, render_from_ground
+
+MAX_LEVEL = 4
+UNKNOWN = 255
+"""The value of never-seen ground in level images returned by the memory."""
+
+
+@dataclass(frozen=True)
+class MemoryUpdate:
+    """What one update did."""
+
+    accepted: bool
+    reason: str = ""
+    cells_written: int = 0
+    scrolled: bool = False
+    clipped: bool = False
+
+
+def _translation(dx: float, dy: float) -> np.ndarray:
+    return np.array([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]])
+
+
+def check_risk_image(camera: CameraModel, risk: np.ndarray) -> None:
+    """Refuse a risk image that does not fit the camera or holds levels outside 0..4."""
+    expected = (camera.height_px, camera.width_px)
+    if not isinstance(risk, np.ndarray) or risk.dtype != np.uint8 or risk.shape != expected:
+        got = f"{risk.dtype} {risk.shape}" if isinstance(risk, np.ndarray) else type(risk).__name__
+        raise InvalidInputError(f"risk image must be uint8 of shape {expected}, got {got}")
+    if int(risk.max()) > MAX_LEVEL:
+        raise InvalidInputError(f"risk image holds level {int(risk.max())}; levels are 0..{MAX_LEVEL}")
+
+
+class RiskMemory:
+    """Ground-fixed, bounded, max-accumulating risk map."""
+
+    def __init__(self, config: MemoryConfig, centre_ne: tuple[float, float] = (0.0, 0.0)) -> None:
+        self.resolution_m = config.resolution_m
+        self.size_cells = config.size_cells
+        self._cells = np.zeros((self.size_cells, self.size_cells), np.uint8)
+        self.grid = self._grid_centred_on(centre_ne)
+
+    def _grid_centred_on(self, centre_ne: tuple[float, float]) -> GroundGrid:
+        half = (self.size_cells - 1) / 2.0 * self.resolution_m
+        return GroundGrid(centre_ne[0] + half, centre_ne[1] - half, self.resolution_m)
+
+    def reset(self, centre_ne: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Forget everything (the emergency begins, t = 0) and centre the window."""
+        self._cells.fill(0)
+        self.grid = self._grid_centred_on(centre_ne)
+
+    @property
+    def cells(self) -> np.ndarray:
+        """Read-only encoded grid (0 unknown, level+1 otherwise)."""
+        view = self._cells.view()
+        view.flags.writeable = False
+        return view
+
+    def level_at(self, ne: tuple[float, float]) -> int:
+        """The remembered level at a ground point, or UNKNOWN."""
+        col, row = np.rint(self.grid.to_cell(np.asarray(ne, dtype=float))).astype(int)
+        if not (0 <= row < self.size_cells and 0 <= col < self.size_cells):
+            return UNKNOWN
+        value = int(self._cells[row, col])
+        return UNKNOWN if value == 0 else value - 1
+
+    def _scroll(self, centre_ne: np.ndarray) -> None:
+        target = self._grid_centred_on((float(centre_ne[0]), float(centre_ne[1])))
+        shift_col = round((target.east0_m - self.grid.east0_m) / self.resolution_m)
+        shift_row = round((self.grid.north0_m - target.north0_m) / self.resolution_m)
+        moved = np.zeros_like(self._cells)
+        n = self.size_cells
+        src_r0, src_c0 = max(0, shift_row), max(0, shift_col)
+        dst_r0, dst_c0 = max(0, -shift_row), max(0, -shift_col)
+        rows, cols = n - abs(shift_row), n - abs(shift_col)
+        if rows > 0 and cols > 0:
+            moved[dst_r0 : dst_r0 + rows, dst_c0 : dst_c0 + cols] = self._cells[src_r0 : src_r0 + rows, src_c0 : src_c0 + cols]
+        self._cells = moved
+        # Whole-cell shift keeps old and new cells on the same lattice.
+        self.grid = GroundGrid(
+            self.grid.north0_m - shift_row * self.resolution_m,
+            self.grid.east0_m + shift_col * self.resolution_m,
+            self.resolution_m,
+        )
+
+    def update(self, camera: CameraModel, pose: Pose, risk: np.ndarray) -> MemoryUpdate:
+        """Fold one risk image (uint8 levels 0..4, the camera's size) seen from `pose` in."""
+        if not isinstance(pose, Pose):
+            raise InvalidInputError(f"pose must be a Pose, got {type(pose).__name__}")
+        pose.check()
+        check_risk_image(camera, risk)
+        if pose.altitude_m <= 0:
+            return MemoryUpdate(False, "camera at or below the ground")
+        footprint = camera.footprint(pose)
+        if not np.isfinite(footprint).all():
+            return MemoryUpdate(False, "view reaches the horizon")
+
+        corners = self.grid.to_cell(footprint)
+        lo, hi = np.floor(corners.min(axis=0)).astype(int), np.ceil(corners.max(axis=0)).astype(int)
+        scrolled = False
+        if (lo < 0).any() or (hi >= self.size_cells).any():
+            self._scroll(footprint.mean(axis=0))
+            scrolled = True
+            corners = self.grid.to_cell(footprint)
+            lo, hi = np.floor(corners.min(axis=0)).astype(int), np.ceil(corners.max(axis=0)).astype(int)
+        clipped = bool((lo < 0).any() or (hi >= self.size_cells).any())
+        c0, r0 = np.maximum(lo, 0)
+        c1, r1 = np.minimum(hi, self.size_cells - 1)
+
+        # Nearest-neighbour sampling would skip hazards between samples when the image is finer
+        # than the grid; a max filter the size of one cell first makes it a max-pool.
+        cell_in_px = self.resolution_m / camera.gsd_m(pose.altitude_m)
+        encoded = cv2.add(risk, 1)
+        if cell_in_px >= 1.5:
+            k = math.ceil(cell_in_px)
+            encoded = cv2.dilate(encoded, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+
+        dst_to_src = camera.ground_to_image_homography(pose) @ self.grid.ground_from_cell() @ _translation(c0, r0)
+        size = (int(c1 - c0 + 1), int(r1 - r0 + 1))
+        warped = cv2.warpPerspective(
+            encoded, dst_to_src, size, flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+        )
+        window = self._cells[r0 : r1 + 1, c0 : c1 + 1]
+        np.maximum(window, warped, out=window)
+        return MemoryUpdate(True, "", size[0] * size[1], scrolled, clipped)
+
+    def encoded_view(self, camera: CameraModel, pose: Pose) -> np.ndarray:
+        """The memory as `camera` at `pose` would see it, encoded (0 unknown, level+1)."""
+        return render_from_ground(self._cells, self.grid, camera, pose)
+
+    def local_view(self, camera: CameraModel, pose: Pose, unknown_as: int = UNKNOWN) -> np.ndarray:
+        """R_local: remembered levels in the view; never-seen ground reads `unknown_as`."""
+        lut = np.full(256, UNKNOWN, np.uint8)
+        lut[0] = unknown_as
+        lut[1 : MAX_LEVEL + 2] = np.arange(MAX_LEVEL + 1)
+        return cv2.LUT(self.encoded_view(camera, pose), lut)

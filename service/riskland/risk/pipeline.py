@@ -1,0 +1,140 @@
+"""One perception-rate step of the method: memory update, local view, expansion, selection and
+stabilizer, with a record of what each decided and how long it took.
+
+The local view, the expansion and the selection run at a working resolution: the camera's own
+when its ground sampling distance is coarser than the memory's cells, and a power-of-two
+fraction of it lower down, where the memory holds no finer detail than its cells anyway. That
+keeps metric kernels a bounded number of pixels wide at every altitude (between one and two
+memory cells per pixel).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from riskland.config import Config
+from riskland.geometry import CameraModel, Pose
+from riskland.risk.expansion import RiskExpansion
+from riskland.risk.memory import RiskMemory
+from riskland.risk.selection import Candidate, SpotSelector
+from riskland.risk.stabilizer import Stabilizer
+
+STAGES = ("memory_update", "local_view", "expansion", "selection", "stabilizer")
+_MIN_WORKING_WIDTH_PX = 32
+
+
+@dataclass(frozen=True)
+class Spot:
+    """A candidate landing spot: camera pixel (full resolution), ground point, cost and R_f."""
+
+    u_px: float
+    v_px: float
+    north_m: float
+    east_m: float
+    cost: float
+    risk: float
+
+
+@dataclass(frozen=True)
+class FrameAssessment:
+    """What the risk pipeline decided for one frame."""
+
+    t: float
+    accepted: bool
+    reason: str = ""
+    spot: Spot | None = None
+    alternatives: tuple[Spot, ...] = ()
+    mean_ne: tuple[float, float] | None = None
+    mean_px: tuple[float, float] | None = None
+    distance_m: float | None = None
+    consistency: int = 0
+    consistent: bool = False
+    safe: bool = False
+    working_scale: float = 1.0
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+class RiskPipeline:
+    def __init__(self, config: Config, camera: CameraModel, timer: Callable[[], float] = time.perf_counter) -> None:
+        self.config = config
+        self.camera = camera
+        self.memory = RiskMemory(config.memory)
+        self.expansion = RiskExpansion(config.expansion)
+        self.selector = SpotSelector(config.selection)
+        self.stabilizer = Stabilizer(config.stabilizer)
+        self._timer = timer
+
+    def reset(self, centre_ne: tuple[float, float]) -> None:
+        """The emergency begins: forget the map and the candidates."""
+        self.memory.reset(centre_ne)
+        self.stabilizer.reset()
+
+    def working_scale(self, altitude_m: float) -> float:
+        """The largest power-of-two scale whose ground sampling distance is no finer than the
+        memory's cells (finer would only repeat cells, at a cost)."""
+        ratio = self.camera.gsd_m(max(altitude_m, 1e-3)) / self.config.memory.resolution_m
+        floor = _MIN_WORKING_WIDTH_PX / self.camera.width_px
+        return max(min(2.0 ** math.floor(math.log2(ratio)), 1.0), floor)
+
+    def _spot(self, view_camera: CameraModel, pose: Pose, scale: float, c: Candidate) -> Spot:
+        north, east = view_camera.image_to_ground(pose, np.array([c.u_px, c.v_px], dtype=float))
+        return Spot((c.u_px + 0.5) / scale - 0.5, (c.v_px + 0.5) / scale - 0.5, float(north), float(east), c.cost, c.risk)
+
+    def step(self, risk: np.ndarray, pose: Pose, t: float, require_safe: bool = True) -> FrameAssessment:
+        """Fold in one risk image seen from `pose` at time `t`, and choose the spot.
+
+        `require_safe` False lets an unsafe best spot count towards consistency (the
+        "descend on the best spot" policy)."""
+        timings: dict[str, float] = {}
+        tick = self._timer()
+
+        def lap(stage: str) -> None:
+            nonlocal tick
+            now = self._timer()
+            timings[stage] = (now - tick) * 1e3
+            tick = now
+
+        update = self.memory.update(self.camera, pose, risk)
+        lap("memory_update")
+        if not update.accepted:
+            return FrameAssessment(t, False, update.reason, timings_ms=timings)
+
+        scale = self.working_scale(pose.altitude_m)
+        view_camera = self.camera.scaled(scale)
+        gsd = view_camera.gsd_m(pose.altitude_m)
+        levels = self.memory.local_view(view_camera, pose, unknown_as=self.config.risk.unknown_level)
+        lap("local_view")
+
+        risk_f = self.expansion(levels, pose.altitude_m, gsd)
+        lap("expansion")
+
+        nadir = view_camera.ground_to_image(pose, pose.ground_xy)
+        candidates = self.selector.select(risk_f, (round(nadir[0]), round(nadir[1])), gsd)
+        spots = [self._spot(view_camera, pose, scale, c) for c in candidates]
+        best = spots[0]
+        lap("selection")
+
+        safe = best.risk <= self.config.risk.safe_max
+        stability = self.stabilizer.update(np.array([best.north_m, best.east_m]), pose.ground_xy, safe or not require_safe)
+        mean_px = self.camera.ground_to_image(pose, np.array(stability.mean_ne))
+        lap("stabilizer")
+
+        return FrameAssessment(
+            t=t,
+            accepted=True,
+            spot=best,
+            alternatives=tuple(spots[1:]),
+            mean_ne=stability.mean_ne,
+            mean_px=(float(mean_px[0]), float(mean_px[1])),
+            distance_m=stability.distance_m,
+            consistency=stability.count,
+            consistent=stability.consistent,
+            safe=safe,
+            working_scale=scale,
+            timings_ms=timings,
+        )

@@ -1,0 +1,65 @@
+"""Landing-spot selection: p* = argmin over the view of V(p) = α·R_f(p) + β·L(p).
+
+L is the ground distance (metres) from p to the point straight below the vehicle. The paper
+measures it from the image centre; below a tilted body-fixed camera the two differ by metres,
+and it is the point below the vehicle that the vehicle can reach soonest.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from riskland.config import SelectionConfig
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A spot in the selection image: pixel, cost V and expanded risk R_f there."""
+
+    u_px: int
+    v_px: int
+    cost: float
+    risk: float
+
+
+class SpotSelector:
+    def __init__(self, config: SelectionConfig) -> None:
+        self.config = config
+        self._distance_cache: dict[tuple[int, int], np.ndarray] = {}
+
+    def _distance_px(self, shape: tuple[int, int], origin_px: tuple[int, int]) -> np.ndarray:
+        """Pixel distance to origin_px, cut from a cached image twice the size: no per-frame
+        hypot over the whole image."""
+        h, w = shape
+        big = self._distance_cache.get(shape)
+        if big is None:
+            rows = np.arange(2 * h - 1, dtype=np.float32)[:, None] - (h - 1)
+            cols = np.arange(2 * w - 1, dtype=np.float32)[None, :] - (w - 1)
+            big = self._distance_cache[shape] = np.hypot(rows, cols)
+        u0 = min(max(origin_px[0], 0), w - 1)
+        v0 = min(max(origin_px[1], 0), h - 1)
+        return big[h - 1 - v0 : 2 * h - 1 - v0, w - 1 - u0 : 2 * w - 1 - u0]
+
+    def cost(self, risk_f: np.ndarray, origin_px: tuple[int, int], gsd_m: float) -> np.ndarray:
+        """V over the image. `origin_px` is the point below the vehicle (clamped into view)."""
+        c = self.config
+        distance = self._distance_px(risk_f.shape, origin_px)
+        return cv2.addWeighted(risk_f, c.alpha, distance, c.beta_per_m * gsd_m, 0.0)
+
+    def select(self, risk_f: np.ndarray, origin_px: tuple[int, int], gsd_m: float) -> list[Candidate]:
+        """The best spot first, then up to `alternatives` next-best spots, each at least
+        `separation_m` from those before it."""
+        cost = self.cost(risk_f, origin_px, gsd_m)
+        separation_px = max(1, round(self.config.separation_m / gsd_m))
+        found: list[Candidate] = []
+        for _ in range(1 + self.config.alternatives):
+            min_cost, _, (u, v), _ = cv2.minMaxLoc(cost)
+            if not np.isfinite(min_cost):
+                break
+            found.append(Candidate(int(u), int(v), float(min_cost), float(risk_f[v, u])))
+            # Ruling out the neighbourhood in the cost itself is cheaper than a masked search.
+            cv2.circle(cost, (u, v), separation_px, np.inf, thickness=-1)
+        return found

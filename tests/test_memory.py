@@ -1,0 +1,174 @@
+import math
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+
+from riskland.config import MemoryConfig
+from riskland.errors import InvalidInputError
+from riskland.geometry import CameraModel, GroundGrid, Pose, render_from_ground
+from riskland.risk.memory import UNKNOWN, RiskMemory
+
+CAMERA = CameraModel()
+small_angles = st.floats(-math.radians(15), math.radians(15))
+
+
+@st.composite
+def nearby_poses(draw: st.DrawFn, radius_m: float = 30.0) -> Pose:
+    return Pose(
+        draw(st.floats(-radius_m, radius_m)),
+        draw(st.floats(-radius_m, radius_m)),
+        -draw(st.floats(3.0, 50.0)),
+        draw(small_angles),
+        draw(small_angles),
+        draw(st.floats(-math.pi, math.pi)),
+    )
+
+
+@st.composite
+def risk_images(draw: st.DrawFn) -> np.ndarray:
+    seed = draw(st.integers(0, 2**31))
+    rng = np.random.default_rng(seed)
+    image = np.full((CAMERA.height_px, CAMERA.width_px), int(rng.integers(0, 5)), np.uint8)
+    for _ in range(int(rng.integers(0, 12))):
+        centre = (int(rng.integers(0, CAMERA.width_px)), int(rng.integers(0, CAMERA.height_px)))
+        cv2.circle(image, centre, int(rng.integers(1, 60)), int(rng.integers(0, 5)), -1)
+    return image
+
+
+@given(st.lists(st.tuples(nearby_poses(), risk_images()), min_size=1, max_size=6))
+def test_memory_never_decreases(updates: list[tuple[Pose, np.ndarray]]) -> None:
+    memory = RiskMemory(MemoryConfig(resolution_m=0.2, size_cells=1024))
+    for pose, risk in updates:
+        before = memory.cells.copy()
+        result = memory.update(CAMERA, pose, risk)
+        assert result.accepted and not result.scrolled
+        assert (memory.cells >= before).all()
+
+
+_HAZARD_RASTER = np.zeros((1500, 1500), np.uint8)
+cv2.circle(_HAZARD_RASTER, (750, 750), 10, 4, -1)  # a 2 m wide hazard, a car, at the centre
+
+
+def _hazard_field(hazard_ne: tuple[float, float]) -> tuple[np.ndarray, GroundGrid]:
+    """150 m of safe ground at 0.1 m/px with the hazard in the middle."""
+    return _HAZARD_RASTER, GroundGrid(hazard_ne[0] + 75.0, hazard_ne[1] - 75.0, 0.1)
+
+
+@given(nearby_poses(radius_m=5.0), st.floats(3.0, 50.0), st.floats(-math.pi, math.pi), st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))
+def test_a_hazard_out_of_view_is_remembered_from_another_pose(
+    first: Pose, altitude: float, yaw: float, dn: float, de: float
+) -> None:
+    hazard = (first.north_m + dn, first.east_m + de)
+    u0, v0 = CAMERA.ground_to_image(first, np.array(hazard))
+    assume(5 <= u0 <= CAMERA.width_px - 6 and 5 <= v0 <= CAMERA.height_px - 6)  # the first view sees it
+    field, grid = _hazard_field(hazard)
+    memory = RiskMemory(MemoryConfig(resolution_m=0.1, size_cells=2048), centre_ne=hazard)
+    assert memory.update(CAMERA, first, render_from_ground(field, grid, CAMERA, first)).accepted
+
+    # Fly away: 50 m east the hazard is far out of view; that ground is all safe.
+    away = Pose(hazard[0], hazard[1] + 50.0, -20.0)
+    assert memory.update(CAMERA, away, render_from_ground(field, grid, CAMERA, away)).accepted
+    assert not (render_from_ground(field, grid, CAMERA, away) == 4).any()
+
+    # Come back from another altitude and heading: without a new frame, the view shows it.
+    back = Pose(hazard[0] + 1.0, hazard[1] - 1.0, -altitude, 0.0, 0.0, yaw)
+    view = memory.local_view(CAMERA, back)
+    u, v = np.rint(CAMERA.ground_to_image(back, np.array(hazard))).astype(int)
+    assert view[v, u] == 4
+    assert memory.level_at(hazard) == 4
+
+
+def test_unseen_ground_reads_unknown_and_can_be_read_as_a_risk_level() -> None:
+    memory = RiskMemory(MemoryConfig())
+    pose = Pose.at(0, 0, 20)
+    assert (memory.local_view(CAMERA, pose) == UNKNOWN).all()
+    assert (memory.local_view(CAMERA, pose, unknown_as=4) == 4).all()
+    memory.update(CAMERA, pose, np.zeros((360, 640), np.uint8))
+    view = memory.local_view(CAMERA, Pose.at(0, 30, 20), unknown_as=4)
+    assert set(np.unique(view)) == {0, 4}  # the seen half is safe, the unseen half is not
+
+
+def test_reset_forgets_everything() -> None:
+    memory = RiskMemory(MemoryConfig())
+    memory.update(CAMERA, Pose.at(0, 0, 20), np.full((360, 640), 3, np.uint8))
+    assert memory.level_at((0.0, 0.0)) == 3
+    memory.reset((50.0, 50.0))
+    assert memory.level_at((0.0, 0.0)) == UNKNOWN
+    assert not memory.cells.any()
+
+
+def test_memory_stays_bounded_on_a_long_flight_and_forgets_far_ground() -> None:
+    memory = RiskMemory(MemoryConfig(resolution_m=0.1, size_cells=512))  # a 51 m window
+    hazard = np.full((360, 640), 4, np.uint8)
+    memory.update(CAMERA, Pose.at(0, 0, 10), hazard)
+    scrolled = False
+    for east in range(10, 1001, 10):
+        result = memory.update(CAMERA, Pose.at(0, east, 10), np.ones((360, 640), np.uint8))
+        scrolled |= result.scrolled
+    assert scrolled
+    assert memory.cells.shape == (512, 512)
+    assert memory.level_at((0.0, 0.0)) == UNKNOWN  # 1 km behind: forgotten
+    assert memory.level_at((0.0, 1000.0)) == 1  # under the vehicle: kept
+
+
+def test_scrolling_keeps_what_stays_in_the_window() -> None:
+    memory = RiskMemory(MemoryConfig(resolution_m=0.1, size_cells=512))
+    risk = np.zeros((360, 640), np.uint8)
+    risk[170:190, 310:330] = 4  # a hazard below the vehicle
+    memory.update(CAMERA, Pose.at(0, 0, 10), risk)
+    result = memory.update(CAMERA, Pose.at(0, 22, 10), np.zeros((360, 640), np.uint8))
+    assert result.scrolled
+    assert memory.level_at((0.0, 0.0)) == 4
+
+
+def test_a_hazard_smaller_than_a_cell_is_not_lost_when_the_image_is_finer() -> None:
+    # At 2 m a pixel is 5 mm of ground; a single hazardous pixel must still mark its cell.
+    memory = RiskMemory(MemoryConfig(resolution_m=0.2, size_cells=256))
+    pose = Pose.at(0, 0, 2)
+    for u, v in [(101, 57), (333, 201), (600, 300)]:
+        risk = np.zeros((360, 640), np.uint8)
+        risk[v, u] = 4
+        memory.reset()
+        memory.update(CAMERA, pose, risk)
+        assert memory.level_at(tuple(CAMERA.image_to_ground(pose, np.array([u, v], float)))) == 4
+
+
+@pytest.mark.parametrize(
+    "risk, message",
+    [
+        (np.zeros((360, 640), np.float32), "uint8"),
+        (np.zeros((180, 320), np.uint8), "shape"),
+        (np.full((360, 640), 7, np.uint8), "level 7"),
+    ],
+)
+def test_a_bad_risk_image_is_refused_and_changes_nothing(risk: np.ndarray, message: str) -> None:
+    memory = RiskMemory(MemoryConfig())
+    memory.update(CAMERA, Pose.at(0, 0, 20), np.ones((360, 640), np.uint8))
+    before = memory.cells.copy()
+    with pytest.raises(InvalidInputError, match=message):
+        memory.update(CAMERA, Pose.at(0, 0, 20), risk)
+    assert (memory.cells == before).all()
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_a_non_finite_pose_never_reaches_the_memory(bad: float) -> None:
+    memory = RiskMemory(MemoryConfig())
+    with pytest.raises(InvalidInputError, match="pose.down_m"):
+        Pose(0.0, 0.0, bad)
+    # Even a Pose smuggled past its constructor is refused at the memory's door.
+    smuggled = object.__new__(Pose)
+    for name, value in dict(north_m=0.0, east_m=0.0, down_m=-20.0, roll_rad=bad, pitch_rad=0.0, yaw_rad=0.0).items():
+        object.__setattr__(smuggled, name, value)
+    with pytest.raises(InvalidInputError, match="pose.roll_rad"):
+        memory.update(CAMERA, smuggled, np.full((360, 640), 4, np.uint8))
+    assert not memory.cells.any()
+
+
+def test_a_view_reaching_the_horizon_is_not_folded_into_the_map() -> None:
+    memory = RiskMemory(MemoryConfig())
+    result = memory.update(CAMERA, Pose(0, 0, -20, 0.0, math.radians(70), 0.0), np.full((360, 640), 4, np.uint8))
+    assert not result.accepted and "horizon" in result.reason
+    assert not memory.cells.any()
