@@ -1,0 +1,1 @@
+"""PD controllers, the descent law and the lander state machine. Pure: time is an input."""

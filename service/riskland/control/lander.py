@@ -1,0 +1,323 @@
+"""The lander: an explicit state machine driving the risk pipeline and the controllers.
+
+Each `step` takes everything it needs, the time included, and returns a `LanderDecision`: the
+state, the event that fired, the command for the vehicle layer, the setpoint and the frame's
+assessment. It does no I/O and reads no clock, so the daemon drives it from real time and the
+emulator from simulated time.
+
+The transitions are data (`TRANSITIONS`). Each step works out which events hold, then fires the
+first one, in `EVENT_PRIORITY` order, that the current state has a transition for. Safety events
+(cancel, lost telemetry, pilot takeover, lost camera) come before progress events.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from riskland.config import Config
+from riskland.control.pd import AltitudeController, DescentLaw, HorizontalController
+from riskland.control.setpoint import Setpoint
+from riskland.errors import InvalidInputError
+from riskland.geometry import CameraModel, Pose
+from riskland.risk.pipeline import FrameAssessment, RiskPipeline
+from riskland.telemetry import FlightMode, Telemetry
+
+
+class State(str, Enum):
+    STANDBY = "STANDBY"
+    TAKEOVER = "TAKEOVER"
+    SEARCH = "SEARCH"
+    DESCEND = "DESCEND"
+    TOUCHDOWN = "TOUCHDOWN"
+    LANDED = "LANDED"
+    HANDBACK = "HANDBACK"
+    ABORT = "ABORT"
+
+
+class Event(str, Enum):
+    FAILSAFE = "failsafe"
+    OFFBOARD_CONFIRMED = "offboard_confirmed"
+    TAKEOVER_TIMEOUT = "takeover_timeout"
+    CANCEL = "operator_cancel"
+    TELEMETRY_LOST = "telemetry_lost"
+    PILOT_TAKEOVER = "pilot_takeover"
+    FRAME_TIMEOUT = "frame_timeout"
+    TOUCHED_DOWN = "touched_down"
+    FINAL_ALTITUDE = "final_altitude"
+    SPOT_LOST = "spot_lost"
+    SPOT_CONSISTENT = "spot_consistent"
+    SEARCH_TIMEOUT = "search_timeout"
+
+
+class Command(str, Enum):
+    """What the vehicle layer must do now, besides streaming the setpoint (if any)."""
+
+    NONE = "none"
+    START_OFFBOARD = "start_offboard"
+    LAND = "land"
+    HOLD = "hold"
+    RELEASE = "release"
+
+
+_ACTIVE_SAFETY = {Event.CANCEL: State.HANDBACK, Event.TELEMETRY_LOST: State.ABORT}
+_FLYING_SAFETY = {**_ACTIVE_SAFETY, Event.PILOT_TAKEOVER: State.HANDBACK, Event.FRAME_TIMEOUT: State.ABORT}
+
+TRANSITIONS: dict[State, dict[Event, State]] = {
+    State.STANDBY: {Event.FAILSAFE: State.TAKEOVER},
+    State.TAKEOVER: {**_ACTIVE_SAFETY, Event.TAKEOVER_TIMEOUT: State.ABORT, Event.OFFBOARD_CONFIRMED: State.SEARCH},
+    State.SEARCH: {
+        **_FLYING_SAFETY,
+        Event.TOUCHED_DOWN: State.LANDED,
+        Event.SPOT_CONSISTENT: State.DESCEND,
+        # The no-spot policy acts inside SEARCH: it either accepts the best spot or climbs.
+        Event.SEARCH_TIMEOUT: State.SEARCH,
+    },
+    State.DESCEND: {
+        **_FLYING_SAFETY,
+        Event.TOUCHED_DOWN: State.LANDED,
+        Event.FINAL_ALTITUDE: State.TOUCHDOWN,
+        Event.SPOT_LOST: State.SEARCH,
+    },
+    # The autopilot's land mode flies this part; lost telemetry is its business, not an abort.
+    State.TOUCHDOWN: {Event.CANCEL: State.HANDBACK, Event.PILOT_TAKEOVER: State.HANDBACK, Event.TOUCHED_DOWN: State.LANDED},
+    State.LANDED: {},
+    State.HANDBACK: {},
+    State.ABORT: {},
+}
+
+EVENT_PRIORITY: tuple[Event, ...] = (
+    Event.CANCEL,
+    Event.TELEMETRY_LOST,
+    Event.PILOT_TAKEOVER,
+    Event.FRAME_TIMEOUT,
+    Event.TAKEOVER_TIMEOUT,
+    Event.TOUCHED_DOWN,
+    Event.FINAL_ALTITUDE,
+    Event.OFFBOARD_CONFIRMED,
+    Event.SPOT_LOST,
+    Event.SPOT_CONSISTENT,
+    Event.SEARCH_TIMEOUT,
+    Event.FAILSAFE,
+)
+
+CONTROLLING = frozenset({State.TAKEOVER, State.SEARCH, State.DESCEND})
+"""States in which riskland holds (or is taking) offboard control and streams setpoints."""
+TERMINAL = frozenset(s for s, out in TRANSITIONS.items() if not out)
+
+_MODE_COMMAND = {"land": Command.LAND, "hold": Command.HOLD}
+
+
+def mermaid_diagram() -> str:
+    """The transition table as a Mermaid state diagram (the README shows this)."""
+    lines = ["stateDiagram-v2", "    [*] --> STANDBY"]
+    for source, transitions in TRANSITIONS.items():
+        for event, target in transitions.items():
+            lines.append(f"    {source.value} --> {target.value}: {event.value}")
+    lines += [f"    {s.value} --> [*]" for s in State if s in TERMINAL]
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class RiskFrame:
+    """A risk image (uint8 levels 0..4, the camera's size) and the pose it was seen from."""
+
+    t: float
+    risk: np.ndarray
+    pose: Pose
+
+
+@dataclass(frozen=True)
+class LanderInput:
+    t: float
+    telemetry: Telemetry | None = None
+    frame: RiskFrame | None = None
+    failsafe: bool = False
+    cancel: bool = False
+
+
+@dataclass(frozen=True)
+class LanderDecision:
+    """The record of one step; `riskland.recording` writes these as JSON lines."""
+
+    t: float
+    state: State
+    event: Event | None
+    command: Command
+    setpoint: Setpoint | None
+    target_ne: tuple[float, float] | None
+    target_altitude_m: float | None
+    frame: FrameAssessment | None
+    rejected: tuple[str, ...] = ()
+    reason: str = ""
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+class Lander:
+    def __init__(self, config: Config, camera: CameraModel, timer: Callable[[], float] = time.perf_counter) -> None:
+        self.config = config
+        self.pipeline = RiskPipeline(config, camera, timer)
+        self.horizontal = HorizontalController(config.control)
+        self.altitude = AltitudeController(config.control)
+        self.descent = DescentLaw(config.descent.rate_m_s, config.descent.max_lead_m)
+        self._timer = timer
+        self.state = State.STANDBY
+        self.reason = ""
+        self._telemetry: Telemetry | None = None
+        self._assessment: FrameAssessment | None = None
+        self._accept_best = False
+        self._t_state = 0.0
+        self._t_search = 0.0
+        self._t_frame = 0.0
+        self._yaw_hold = 0.0
+        self._hold_ne = np.zeros(2)
+
+    # -- events -------------------------------------------------------------------------------
+    def _events(self, inp: LanderInput, new_frame: FrameAssessment | None) -> set[Event]:
+        lc = self.config.lander
+        tel = self._telemetry
+        events: set[Event] = set()
+        if inp.failsafe:
+            events.add(Event.FAILSAFE)
+        if inp.cancel:
+            events.add(Event.CANCEL)
+        if tel is None or inp.t - tel.t > lc.telemetry_timeout_s:
+            events.add(Event.TELEMETRY_LOST)
+            return events
+        if tel.landed:
+            events.add(Event.TOUCHED_DOWN)
+        if tel.mode is FlightMode.OFFBOARD:
+            events.add(Event.OFFBOARD_CONFIRMED)
+        elif self.state is not State.TOUCHDOWN or tel.mode is not FlightMode.LAND:
+            events.add(Event.PILOT_TAKEOVER)
+        if self.state is State.TOUCHDOWN and tel.mode is FlightMode.OFFBOARD:
+            # The autopilot has not switched to land yet; that is not somebody else's hand.
+            events.discard(Event.PILOT_TAKEOVER)
+        if inp.t - self._t_state > lc.takeover_timeout_s:
+            events.add(Event.TAKEOVER_TIMEOUT)
+        if inp.t - self._t_frame > lc.frame_timeout_s:
+            events.add(Event.FRAME_TIMEOUT)
+        if tel.altitude_m <= lc.final_altitude_m:
+            events.add(Event.FINAL_ALTITUDE)
+        if new_frame is not None:
+            events.add(Event.SPOT_CONSISTENT if new_frame.consistent else Event.SPOT_LOST)
+        if inp.t - self._t_search > lc.search_timeout_s:
+            events.add(Event.SEARCH_TIMEOUT)
+        return events
+
+    def _fire(self, events: set[Event]) -> Event | None:
+        transitions = TRANSITIONS[self.state]
+        return next((e for e in EVENT_PRIORITY if e in events and e in transitions), None)
+
+    # -- transitions and their actions --------------------------------------------------------
+    def _begin_emergency(self, t: float) -> None:
+        tel = self._telemetry
+        centre = (tel.north_m, tel.east_m) if tel else (0.0, 0.0)
+        self.pipeline.reset(centre)
+        self.horizontal.reset()
+        self.altitude.reset()
+        self.descent.reset(tel.altitude_m if tel else 0.0, t)
+        self._assessment = None
+        self._accept_best = False
+        self._yaw_hold = tel.yaw_rad if tel else 0.0
+        self._hold_ne = np.array(centre)
+        self._t_frame = t
+
+    def _apply_search_policy(self, t: float) -> None:
+        lc = self.config.lander
+        self._t_search = t
+        if lc.no_spot_policy == "climb" and self.descent.target_m < lc.ceiling_m:
+            self.descent.raise_by(lc.climb_step_m, lc.ceiling_m)
+        else:
+            # Descend on the best spot there is: consistency no longer asks for a safe spot.
+            self._accept_best = True
+
+    def _transition(self, event: Event, t: float) -> Command:
+        target = TRANSITIONS[self.state][event]
+        previous, self.state = self.state, target
+        if target is not previous:
+            self._t_state = t
+        if event is Event.FAILSAFE:
+            self._begin_emergency(t)
+        if target is State.SEARCH and previous is not State.SEARCH:
+            self._t_search = t
+        if event is Event.SEARCH_TIMEOUT:
+            self._apply_search_policy(t)
+        if target in TERMINAL or target is State.TOUCHDOWN:
+            self.reason = event.value
+        lc = self.config.lander
+        if target is State.TAKEOVER:
+            return Command.START_OFFBOARD
+        if target is State.TOUCHDOWN:
+            return Command.LAND
+        if target is State.ABORT:
+            return _MODE_COMMAND[lc.abort_mode]
+        if target is State.HANDBACK:
+            return Command.RELEASE if event is Event.PILOT_TAKEOVER else _MODE_COMMAND[lc.cancel_mode]
+        return Command.NONE
+
+    # -- control ------------------------------------------------------------------------------
+    def _control(self, t: float) -> tuple[Setpoint, tuple[float, float], float]:
+        tel = self._telemetry
+        assert tel is not None  # controlling states are left as soon as telemetry is lost
+        a = self._assessment
+        target_ne = np.array(a.mean_ne) if (a is not None and a.mean_ne is not None) else self._hold_ne
+        if self.state is State.TAKEOVER:
+            target_ne = self._hold_ne
+        descending = self.state is State.DESCEND and a is not None and a.consistent
+        target_alt = self.descent.update(descending, tel.altitude_m, t)
+        position = np.array([tel.north_m, tel.east_m])
+        roll, pitch = self.horizontal.update(target_ne, position, tel.yaw_rad, t)
+        climb = self.altitude.update(target_alt, tel.altitude_m, t)
+        setpoint = Setpoint.from_radians(roll, pitch, self._yaw_hold, climb)
+        return setpoint, (float(target_ne[0]), float(target_ne[1])), target_alt
+
+    # -- the step -----------------------------------------------------------------------------
+    def step(self, inp: LanderInput) -> LanderDecision:
+        rejected: list[str] = []
+        if inp.telemetry is not None:
+            problem = inp.telemetry.problem()
+            if problem:
+                rejected.append(problem)
+            else:
+                self._telemetry = inp.telemetry
+
+        new_frame: FrameAssessment | None = None
+        if inp.frame is not None and self.state in CONTROLLING:
+            try:
+                assessment = self.pipeline.step(inp.frame.risk, inp.frame.pose, inp.frame.t, not self._accept_best)
+            except InvalidInputError as err:
+                rejected.append(f"frame: {err}")
+            else:
+                if assessment.accepted:
+                    new_frame = self._assessment = assessment
+                    self._t_frame = inp.t
+                else:
+                    rejected.append(f"frame: {assessment.reason}")
+
+        event = self._fire(self._events(inp, new_frame))
+        command = self._transition(event, inp.t) if event is not None else Command.NONE
+
+        tick = self._timer()
+        setpoint, target_ne, target_alt = (None, None, None)
+        if self.state in CONTROLLING:
+            setpoint, target_ne, target_alt = self._control(inp.t)
+        timings = dict(new_frame.timings_ms) if new_frame else {}
+        timings["control"] = (self._timer() - tick) * 1e3
+        return LanderDecision(
+            t=inp.t,
+            state=self.state,
+            event=event,
+            command=command,
+            setpoint=setpoint,
+            target_ne=target_ne,
+            target_altitude_m=target_alt,
+            frame=new_frame,
+            rejected=tuple(rejected),
+            reason=self.reason,
+            timings_ms=timings,
+        )

@@ -1,0 +1,128 @@
+"""PD control with the derivative taken on the measurement and low-pass filtered.
+
+Differentiating the measurement, not the error, keeps a jump of the setpoint (a new landing
+spot) from kicking the output; the filter keeps sensor noise from reaching the attitude.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from riskland.config import ControlConfig
+from riskland.geometry import ned_to_heading
+
+
+@dataclass(frozen=True)
+class PDGains:
+    kp: float
+    kd: float
+    derivative_tau_s: float = 0.0
+
+
+class PDController:
+    """u = kp·(setpoint − y) − kd·ẏ_filtered."""
+
+    def __init__(self, gains: PDGains) -> None:
+        self.gains = gains
+        self.reset()
+
+    def reset(self) -> None:
+        self._last_t: float | None = None
+        self._last_y = 0.0
+        self.rate = 0.0
+
+    def update(self, setpoint: float, measurement: float, t: float) -> float:
+        if self._last_t is not None and t > self._last_t:
+            dt = t - self._last_t
+            raw = (measurement - self._last_y) / dt
+            alpha = dt / (self.gains.derivative_tau_s + dt)
+            self.rate += alpha * (raw - self.rate)
+        if self._last_t is None or t > self._last_t:
+            self._last_t, self._last_y = t, measurement
+        return self.gains.kp * (setpoint - measurement) - self.gains.kd * self.rate
+
+
+class HorizontalController:
+    """Target ground point → roll and pitch (radians), tilt-limited.
+
+    PD on north and east gives a desired tilt vector in NED; it is turned into the body's
+    heading frame, where pitching nose-down (negative pitch) moves forward and rolling right
+    (positive roll) moves right.
+    """
+
+    def __init__(self, config: ControlConfig) -> None:
+        gains = PDGains(config.horizontal_kp, config.horizontal_kd, config.derivative_tau_s)
+        self.north = PDController(gains)
+        self.east = PDController(gains)
+        self.error_limit_m = config.horizontal_error_limit_m
+        self.tilt_limit_rad = math.radians(config.tilt_limit_deg)
+
+    def reset(self) -> None:
+        self.north.reset()
+        self.east.reset()
+
+    def update(self, target_ne: np.ndarray, position_ne: np.ndarray, yaw_rad: float, t: float) -> tuple[float, float]:
+        error = np.asarray(target_ne, float) - np.asarray(position_ne, float)
+        norm = float(np.linalg.norm(error))
+        if norm > self.error_limit_m:
+            # Clipping the error, not the output, caps the approach speed at kp/kd · limit.
+            error *= self.error_limit_m / norm
+        tilt_ne = np.array(
+            [
+                self.north.update(position_ne[0] + error[0], position_ne[0], t),
+                self.east.update(position_ne[1] + error[1], position_ne[1], t),
+            ]
+        )
+        forward, right = ned_to_heading(tilt_ne, yaw_rad)
+        pitch, roll = -forward, right
+        magnitude = math.hypot(pitch, roll)
+        if magnitude > self.tilt_limit_rad:
+            pitch, roll = pitch * self.tilt_limit_rad / magnitude, roll * self.tilt_limit_rad / magnitude
+        return roll, pitch
+
+
+class AltitudeController:
+    """z_c = Kp_z·(z_d − z) − Kd_z·ż, as a climb rate (up-positive), rate-limited."""
+
+    def __init__(self, config: ControlConfig) -> None:
+        self.pd = PDController(PDGains(config.altitude_kp, config.altitude_kd, config.derivative_tau_s))
+        self.max_climb = config.max_climb_m_s
+        self.max_descent = config.max_descent_m_s
+
+    def reset(self) -> None:
+        self.pd.reset()
+
+    def update(self, target_altitude_m: float, altitude_m: float, t: float) -> float:
+        climb = self.pd.update(target_altitude_m, altitude_m, t)
+        return min(max(climb, -self.max_descent), self.max_climb)
+
+
+class DescentLaw:
+    """z_d ← z_d − Δz while consistent, never more than `max_lead_m` below the vehicle."""
+
+    def __init__(self, rate_m_s: float, max_lead_m: float) -> None:
+        self.rate_m_s = rate_m_s
+        self.max_lead_m = max_lead_m
+        self.target_m = 0.0
+        self._last_t: float | None = None
+
+    def reset(self, altitude_m: float, t: float) -> None:
+        self.target_m = altitude_m
+        self._last_t = t
+
+    def update(self, consistent: bool, altitude_m: float, t: float) -> float:
+        dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
+        self._last_t = t
+        if consistent:
+            # The lead limit only ever slows the drop; it never raises the target.
+            floor = min(self.target_m, altitude_m - self.max_lead_m)
+            self.target_m = max(self.target_m - self.rate_m_s * dt, floor)
+        return self.target_m
+
+    def raise_by(self, step_m: float, ceiling_m: float) -> float:
+        self.target_m = min(self.target_m + step_m, ceiling_m)
+        return self.target_m
+

@@ -1,0 +1,57 @@
+"""The whole core in a loop with a point-mass vehicle: it must land on the known best spot."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pointmass import PointMass, fly, ring_field
+from riskland.config import Config, LanderConfig
+from riskland.control.lander import Event, State
+
+BEST_SPOT = (8.0, -10.0)
+FIELD, GRID = ring_field(BEST_SPOT)
+
+
+def _touchdown_error_m(vehicle: PointMass) -> float:
+    return math.hypot(vehicle.north_m - BEST_SPOT[0], vehicle.east_m - BEST_SPOT[1])
+
+
+@pytest.mark.parametrize(
+    "north, east, altitude, yaw",
+    [(0.0, 0.0, 25.0, 0.3), (15.0, -20.0, 40.0, -1.0), (5.0, 0.0, 12.0, 2.0), (0.0, -25.0, 55.0, math.pi)],
+)
+def test_the_vehicle_lands_within_half_a_metre_of_the_lowest_risk_spot(north: float, east: float, altitude: float, yaw: float) -> None:
+    vehicle = PointMass(north, east, altitude, yaw_rad=yaw)
+    decisions = fly(Config(), vehicle, FIELD, GRID)
+    assert decisions[-1].state is State.LANDED
+    assert vehicle.landed
+    assert _touchdown_error_m(vehicle) < 0.5
+    events = [d.event for d in decisions if d.event is not None]
+    assert Event.SEARCH_TIMEOUT not in events  # it found a consistent safe spot on its own
+    assert events[-2:] == [Event.FINAL_ALTITUDE, Event.TOUCHED_DOWN]
+    descending = [d for d in decisions if d.state is State.DESCEND and d.frame is not None]
+    assert all(d.frame.consistent for d in descending[:-1] if d.event is None)
+
+
+def test_climbing_widens_the_view_until_a_spot_outside_it_is_found() -> None:
+    # At 8 m the view is about 14 × 8 m: the best spot, 20 m away, is out of it.
+    config = Config(lander=LanderConfig(no_spot_policy="climb", search_timeout_s=3.0, climb_step_m=8.0, ceiling_m=40.0))
+    vehicle = PointMass(BEST_SPOT[0] - 20.0, BEST_SPOT[1], 8.0)
+    decisions = fly(config, vehicle, FIELD, GRID)
+    assert [d.event for d in decisions].count(Event.SEARCH_TIMEOUT) >= 1
+    assert max(d.target_altitude_m or 0 for d in decisions) > 8.0
+    assert decisions[-1].state is State.LANDED
+    assert _touchdown_error_m(vehicle) < 0.5
+
+
+def test_with_nothing_safe_in_reach_it_still_lands_on_the_least_bad_spot() -> None:
+    field = np.full_like(FIELD, 4)
+    field[FIELD <= 1] = 3  # the best there is: "high" risk, but less than the rest
+    config = Config(lander=replace(LanderConfig(), search_timeout_s=4.0))
+    vehicle = PointMass(0.0, 0.0, 20.0)
+    decisions = fly(config, vehicle, field, GRID)
+    assert Event.SEARCH_TIMEOUT in [d.event for d in decisions]
+    assert decisions[-1].state is State.LANDED
+    assert _touchdown_error_m(vehicle) < 2.5  # on the level-3 patch, not the level-4 ground

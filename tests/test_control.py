@@ -1,0 +1,88 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from riskland.config import ControlConfig
+from riskland.control.pd import AltitudeController, DescentLaw, HorizontalController, PDController, PDGains
+from riskland.control.setpoint import Setpoint
+
+HERE = np.array([0.0, 0.0])
+
+
+def _tilt(target: tuple[float, float], yaw: float, config: ControlConfig = ControlConfig()) -> tuple[float, float]:
+    return HorizontalController(config).update(np.array(target), HERE, yaw, 0.0)
+
+
+def test_a_target_ahead_pitches_nose_down_and_one_to_the_right_rolls_right() -> None:
+    roll, pitch = _tilt((3.0, 0.0), yaw=0.0)  # north, facing north
+    assert pitch < 0 and roll == pytest.approx(0.0)
+    roll, pitch = _tilt((0.0, 3.0), yaw=0.0)  # east, facing north: to the right
+    assert roll > 0 and pitch == pytest.approx(0.0)
+    roll, pitch = _tilt((0.0, 3.0), yaw=math.pi / 2)  # east, facing east: ahead
+    assert pitch < 0 and roll == pytest.approx(0.0, abs=1e-12)
+    roll, pitch = _tilt((3.0, 0.0), yaw=math.pi / 2)  # north, facing east: to the left
+    assert roll < 0
+
+
+@given(st.floats(-100, 100), st.floats(-100, 100), st.floats(-math.pi, math.pi))
+def test_tilt_never_exceeds_the_limit(n: float, e: float, yaw: float) -> None:
+    config = ControlConfig(tilt_limit_deg=15.0)
+    roll, pitch = _tilt((n, e), yaw, config)
+    assert math.hypot(roll, pitch) <= math.radians(15.0) + 1e-12
+
+
+def test_the_error_limit_caps_the_command_for_far_targets() -> None:
+    config = ControlConfig(horizontal_error_limit_m=5.0, tilt_limit_deg=45.0)
+    assert _tilt((100.0, 0.0), 0.0, config) == pytest.approx(_tilt((5.0, 0.0), 0.0, config))
+
+
+def test_derivative_is_on_the_measurement_so_a_setpoint_jump_gives_no_kick() -> None:
+    pd = PDController(PDGains(kp=1.0, kd=10.0))
+    pd.update(0.0, 0.0, 0.0)
+    pd.update(0.0, 0.0, 0.1)
+    assert pd.update(5.0, 0.0, 0.2) == pytest.approx(5.0)  # kp·Δ only, however large kd
+
+
+def test_derivative_damps_motion_and_is_filtered() -> None:
+    pd = PDController(PDGains(kp=0.0, kd=1.0, derivative_tau_s=0.1))
+    outputs = [pd.update(0.0, 2.0 * t, t) for t in np.arange(0, 2.0, 0.01)]  # moving at 2 units/s
+    assert outputs[1] > -2.0 * 0.5  # the filter does not pass a step at once
+    assert outputs[-1] == pytest.approx(-2.0, rel=1e-3)  # then it settles on −kd·ẏ
+
+
+def test_repeated_time_does_not_divide_by_zero() -> None:
+    pd = PDController(PDGains(kp=1.0, kd=1.0))
+    pd.update(0.0, 0.0, 1.0)
+    assert math.isfinite(pd.update(0.0, 1.0, 1.0))
+
+
+def test_altitude_control_climbs_below_target_and_respects_rate_limits() -> None:
+    config = ControlConfig(max_climb_m_s=1.0, max_descent_m_s=2.0)
+    assert 0 < AltitudeController(config).update(20.5, 20.0, 0.0) <= 1.0
+    assert AltitudeController(config).update(50.0, 20.0, 0.0) == 1.0
+    assert AltitudeController(config).update(0.0, 20.0, 0.0) == -2.0
+
+
+def test_descent_law_lowers_the_target_only_while_consistent() -> None:
+    law = DescentLaw(rate_m_s=1.0, max_lead_m=2.0)
+    law.reset(30.0, 0.0)
+    assert law.update(True, 30.0, 0.5) == pytest.approx(29.5)
+    assert law.update(False, 29.8, 1.5) == pytest.approx(29.5)  # held
+    assert law.update(True, 29.6, 2.0) == pytest.approx(29.0)
+
+
+def test_descent_law_never_runs_far_below_the_vehicle_nor_raises_the_target() -> None:
+    law = DescentLaw(rate_m_s=10.0, max_lead_m=2.0)
+    law.reset(30.0, 0.0)
+    assert law.update(True, 30.0, 1.0) == pytest.approx(28.0)  # not 20: the vehicle is at 30
+    assert law.update(True, 40.0, 2.0) == pytest.approx(28.0)  # vehicle above: target not raised
+    assert law.raise_by(5.0, ceiling_m=31.0) == 31.0
+
+
+def test_setpoint_is_degrees_with_radian_views() -> None:
+    sp = Setpoint.from_radians(math.radians(5), -math.radians(3), math.pi, 1.5)
+    assert (sp.roll_deg, sp.pitch_deg, sp.yaw_deg) == pytest.approx((5.0, -3.0, 180.0))
+    assert sp.pitch_rad == pytest.approx(-math.radians(3))

@@ -1,0 +1,262 @@
+"""Every transition of the lander's state machine, driven through its inputs only."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from riskland.config import Config, LanderConfig, StabilizerConfig, config_from_dict
+from riskland.control.lander import (
+    CONTROLLING,
+    TRANSITIONS,
+    Command,
+    Event,
+    Lander,
+    LanderDecision,
+    LanderInput,
+    RiskFrame,
+    State,
+    mermaid_diagram,
+)
+from riskland.geometry import CameraModel, Pose
+from riskland.risk.memory import UNKNOWN
+from riskland.telemetry import FlightMode, Telemetry
+
+CAMERA = CameraModel()
+SAFE = np.zeros((360, 640), np.uint8)
+HAZARD = np.full((360, 640), 4, np.uint8)
+DT = 1 / 30
+
+
+def rig_config(**lander: object) -> Config:
+    return Config(
+        stabilizer=StabilizerConfig(window=3, consistency_steps=3, tau_m=1.0),
+        lander=replace(LanderConfig(search_timeout_s=0.5), **lander),
+    )
+
+
+class Rig:
+    """A lander and the world it sees: telemetry and risk frames made to order."""
+
+    def __init__(self, config: Config | None = None) -> None:
+        self.config = config or rig_config()
+        self.lander = Lander(self.config, CAMERA)
+        self.t = 0.0
+        self.north, self.east, self.altitude = 5.0, -3.0, 20.0
+        self.mode = FlightMode.OTHER
+        self.landed = False
+        self.last: LanderDecision | None = None
+
+    @property
+    def state(self) -> State:
+        return self.lander.state
+
+    def telemetry(self) -> Telemetry:
+        return Telemetry(self.t, self.north, self.east, -self.altitude, 0.0, 0.0, 0.3, self.mode, self.landed)
+
+    def step(
+        self,
+        *,
+        risk: np.ndarray | None = SAFE,
+        telemetry: Telemetry | None | str = "fresh",
+        failsafe: bool = False,
+        cancel: bool = False,
+        dt: float = DT,
+    ) -> LanderDecision:
+        self.t += dt
+        pose = Pose(self.north, self.east, -self.altitude, 0.0, 0.0, 0.3)
+        frame = RiskFrame(self.t, risk, pose) if risk is not None else None
+        tel = self.telemetry() if telemetry == "fresh" else telemetry
+        self.last = self.lander.step(LanderInput(self.t, tel, frame, failsafe, cancel))  # type: ignore[arg-type]
+        return self.last
+
+    def until(self, state: State, action: Callable[[], LanderDecision], limit: int = 200) -> LanderDecision:
+        for _ in range(limit):
+            decision = action()
+            if self.state is state:
+                return decision
+        raise AssertionError(f"never reached {state}, stuck in {self.state}")
+
+
+def drive_to(state: State, config: Config | None = None) -> Rig:
+    rig = Rig(config)
+    if state is State.STANDBY:
+        return rig
+    rig.step(failsafe=True)
+    if state is State.TAKEOVER:
+        return rig
+    rig.mode = FlightMode.OFFBOARD
+    rig.step()
+    if state is State.SEARCH:
+        return rig
+    rig.until(State.DESCEND, rig.step)
+    if state is State.DESCEND:
+        return rig
+    rig.altitude = 1.5
+    rig.step()
+    rig.mode = FlightMode.LAND
+    assert rig.state is State.TOUCHDOWN
+    return rig
+
+
+def trigger(rig: Rig, event: Event) -> LanderDecision:
+    """Make `event` happen to the rig, in the least number of steps."""
+    lc = rig.config.lander
+    if event is Event.FAILSAFE:
+        return rig.step(failsafe=True)
+    if event is Event.OFFBOARD_CONFIRMED:
+        rig.mode = FlightMode.OFFBOARD
+        return rig.step()
+    if event is Event.TAKEOVER_TIMEOUT:
+        return rig.step(dt=lc.takeover_timeout_s + 0.1)
+    if event is Event.CANCEL:
+        return rig.step(cancel=True)
+    if event is Event.TELEMETRY_LOST:
+        return rig.step(telemetry=None, dt=lc.telemetry_timeout_s + 0.1)
+    if event is Event.PILOT_TAKEOVER:
+        rig.mode = FlightMode.OTHER
+        return rig.step()
+    if event is Event.FRAME_TIMEOUT:
+        return rig.step(risk=None, dt=lc.frame_timeout_s + 0.1)
+    if event is Event.TOUCHED_DOWN:
+        rig.landed = True
+        return rig.step()
+    if event is Event.FINAL_ALTITUDE:
+        rig.altitude = lc.final_altitude_m - 0.5
+        return rig.step()
+    if event is Event.SPOT_LOST:
+        return rig.step(risk=HAZARD)
+    if event is Event.SPOT_CONSISTENT:
+        for _ in range(rig.config.stabilizer.consistency_steps + 1):
+            decision = rig.step()
+            if decision.event is Event.SPOT_CONSISTENT:
+                return decision
+        return decision
+    if event is Event.SEARCH_TIMEOUT:
+        for _ in range(int(lc.search_timeout_s / DT) + 3):
+            decision = rig.step(risk=HAZARD)
+            if decision.event is Event.SEARCH_TIMEOUT:
+                return decision
+        return decision
+    raise AssertionError(f"no trigger for {event}")
+
+
+EXPECTED_COMMAND = {
+    (State.STANDBY, Event.FAILSAFE): Command.START_OFFBOARD,
+    (State.DESCEND, Event.FINAL_ALTITUDE): Command.LAND,
+}
+
+ALL_TRANSITIONS = [(s, e, t) for s, table in TRANSITIONS.items() for e, t in table.items()]
+
+
+@pytest.mark.parametrize("source, event, target", ALL_TRANSITIONS, ids=[f"{s.value}-{e.value}" for s, e, _ in ALL_TRANSITIONS])
+def test_every_transition_fires_on_its_event(source: State, event: Event, target: State) -> None:
+    rig = drive_to(source)
+    decision = trigger(rig, event)
+    assert decision.event is event
+    assert rig.state is target
+    expected = EXPECTED_COMMAND.get((source, event))
+    if target is State.ABORT:
+        expected = Command.LAND  # abort_mode's default
+    elif target is State.HANDBACK:
+        expected = Command.RELEASE if event is Event.PILOT_TAKEOVER else Command.HOLD
+    assert decision.command is (expected or Command.NONE)
+    assert (decision.setpoint is not None) == (target in CONTROLLING)
+
+
+@pytest.mark.parametrize("state", [State.LANDED, State.HANDBACK, State.ABORT])
+def test_terminal_states_stay_put_and_send_no_setpoints(state: State) -> None:
+    rig = drive_to(State.SEARCH)
+    {State.LANDED: lambda: trigger(rig, Event.TOUCHED_DOWN), State.HANDBACK: lambda: trigger(rig, Event.CANCEL), State.ABORT: lambda: trigger(rig, Event.FRAME_TIMEOUT)}[state]()
+    assert rig.state is state
+    for event in Event:
+        decision = rig.step(failsafe=True, cancel=True)
+        assert rig.state is state and decision.setpoint is None and decision.command is Command.NONE
+
+
+def test_standby_ignores_everything_but_the_failsafe() -> None:
+    rig = Rig()
+    for _ in range(5):
+        decision = rig.step(cancel=True, telemetry=None)
+        assert rig.state is State.STANDBY and decision.setpoint is None
+
+
+def test_the_failsafe_resets_the_memory_around_the_vehicle() -> None:
+    rig = Rig()
+    rig.step(failsafe=True)
+    memory = rig.lander.pipeline.memory
+    centre = memory.grid.to_ground(np.array([(memory.size_cells - 1) / 2] * 2))
+    np.testing.assert_allclose(centre, [rig.north, rig.east])
+    assert memory.level_at((rig.north + 500.0, rig.east)) == UNKNOWN
+
+
+def test_touchdown_waits_while_the_autopilot_has_not_switched_to_land_yet() -> None:
+    rig = drive_to(State.DESCEND)
+    trigger(rig, Event.FINAL_ALTITUDE)
+    rig.mode = FlightMode.OFFBOARD  # the LAND command is on its way
+    rig.step()
+    assert rig.state is State.TOUCHDOWN
+    rig.step(telemetry=None, dt=2.0)  # the autopilot flies this part; no abort
+    assert rig.state is State.TOUCHDOWN
+
+
+def test_nan_telemetry_is_refused_naming_the_field_then_aborts_when_stale() -> None:
+    rig = drive_to(State.SEARCH)
+    bad = replace(rig.telemetry(), down_m=math.nan)
+    decision = rig.step(telemetry=bad)
+    assert "telemetry.down_m" in decision.rejected[0]
+    assert rig.state is State.SEARCH
+    decision = rig.until(State.ABORT, lambda: rig.step(telemetry=replace(rig.telemetry(), yaw_rad=math.inf)))
+    assert decision.event is Event.TELEMETRY_LOST
+    assert decision.t - bad.t == pytest.approx(rig.config.lander.telemetry_timeout_s, abs=2 * DT)
+    assert decision.command is Command.LAND
+
+
+def test_a_malformed_frame_is_refused_without_harm() -> None:
+    rig = drive_to(State.SEARCH)
+    decision = rig.step(risk=np.zeros((10, 10), np.uint8))
+    assert rig.state is State.SEARCH and decision.frame is None
+    assert decision.rejected and decision.rejected[0].startswith("frame: risk image must be uint8")
+    assert decision.setpoint is not None  # control goes on
+
+
+def test_descend_best_policy_lands_on_the_best_spot_when_none_is_safe() -> None:
+    rig = drive_to(State.SEARCH, rig_config(no_spot_policy="descend_best"))
+    for _ in range(10):
+        rig.step(risk=HAZARD)
+    assert rig.state is State.SEARCH  # nothing safe: no descent yet
+    trigger(rig, Event.SEARCH_TIMEOUT)
+    rig.until(State.DESCEND, lambda: rig.step(risk=HAZARD))
+
+
+def test_climb_policy_widens_the_view_up_to_the_ceiling_then_takes_the_best() -> None:
+    rig = drive_to(State.SEARCH, rig_config(no_spot_policy="climb", climb_step_m=5.0, ceiling_m=28.0))
+    targets = []
+    for _ in range(2):
+        decision = trigger(rig, Event.SEARCH_TIMEOUT)
+        targets.append(decision.target_altitude_m)
+        assert rig.state is State.SEARCH
+    assert targets == [25.0, 28.0]
+    assert decision.setpoint is not None and decision.setpoint.climb_m_s > 0
+    for _ in range(10):
+        rig.step(risk=HAZARD)
+    assert rig.state is State.SEARCH  # still climbing-and-looking: nothing accepted yet
+    trigger(rig, Event.SEARCH_TIMEOUT)  # at the ceiling: descend on the best there is
+    rig.until(State.DESCEND, lambda: rig.step(risk=HAZARD))
+
+
+def test_an_unknown_policy_is_a_config_error() -> None:
+    from riskland.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="lander.no_spot_policy"):
+        config_from_dict({"lander": {"no_spot_policy": "pray"}})
+
+
+def test_the_diagram_shows_every_transition() -> None:
+    diagram = mermaid_diagram()
+    for source, event, target in ALL_TRANSITIONS:
+        assert f"{source.value} --> {target.value}: {event.value}" in diagram
