@@ -1,0 +1,113 @@
+"""Decision records as JSON lines: one line per lander step, readable back into records.
+
+This is shell code (it writes files); the core only returns the records.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Iterator
+from enum import Enum
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from riskland.control.lander import Command, Event, LanderDecision, State
+from riskland.control.setpoint import Setpoint
+from riskland.errors import RisklandError
+from riskland.risk.pipeline import FrameAssessment, Spot
+
+SCHEMA_VERSION = 1
+
+
+def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, Enum):
+        return value.value
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def decision_to_dict(decision: LanderDecision) -> dict[str, Any]:
+    return {"schema": SCHEMA_VERSION, **_plain(decision)}
+
+
+def _tuple_or_none(value: Any) -> tuple | None:
+    return None if value is None else tuple(value)
+
+
+def _frame_from_dict(data: dict[str, Any] | None) -> FrameAssessment | None:
+    if data is None:
+        return None
+    spot = Spot(**data["spot"]) if data["spot"] is not None else None
+    return FrameAssessment(
+        **{
+            **data,
+            "spot": spot,
+            "alternatives": tuple(Spot(**s) for s in data["alternatives"]),
+            "mean_ne": _tuple_or_none(data["mean_ne"]),
+            "mean_px": _tuple_or_none(data["mean_px"]),
+        }
+    )
+
+
+def decision_from_dict(data: dict[str, Any]) -> LanderDecision:
+    fields = {k: v for k, v in data.items() if k != "schema"}
+    return LanderDecision(
+        **{
+            **fields,
+            "state": State(fields["state"]),
+            "event": Event(fields["event"]) if fields["event"] is not None else None,
+            "command": Command(fields["command"]),
+            "setpoint": Setpoint(**fields["setpoint"]) if fields["setpoint"] is not None else None,
+            "target_ne": _tuple_or_none(fields["target_ne"]),
+            "frame": _frame_from_dict(fields["frame"]),
+            "rejected": tuple(fields["rejected"]),
+        }
+    )
+
+
+class DecisionLog:
+    """Appends decisions to a JSON-lines file, flushing each line so a crash loses nothing."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: IO[str] = self.path.open("a", encoding="utf-8")
+
+    def write(self, decision: LanderDecision) -> None:
+        self._file.write(json.dumps(decision_to_dict(decision), separators=(",", ":")) + "\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> "DecisionLog":
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+
+def read_decisions(path: str | Path) -> Iterator[LanderDecision]:
+    """Replay a log. A malformed line is an error naming the file and the line."""
+    path = Path(path)
+    with path.open(encoding="utf-8") as file:
+        for number, line in enumerate(file, start=1):
+            if not line.strip():
+                continue
+            try:
+                data = json.loads(line)
+                if data.get("schema") != SCHEMA_VERSION:
+                    raise ValueError(f"schema {data.get('schema')!r}, expected {SCHEMA_VERSION}")
+                yield decision_from_dict(data)
+            except (ValueError, KeyError, TypeError) as err:
+                raise RisklandError(f"{path}:{number}: not a riskland decision record ({err})") from None

@@ -1,0 +1,49 @@
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from riskland.cli import main
+from riskland.config import Config, config_from_dict
+from riskland.control.lander import mermaid_diagram
+from riskland.risk.pipeline import STAGES
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_bench_json_reports_every_stage(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "--json", "--frames", "200"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    for stage in STAGES:
+        assert 0 < report[stage]["median_ms"] <= report[stage]["p95_ms"]
+    assert report["core_total_ms_median"] >= max(report[s]["median_ms"] for s in STAGES)
+    assert report["frames"] == 200 and report["resolution_px"] == [640, 360]
+
+
+def test_bench_refuses_too_few_frames(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "--frames", "5"]) == 2
+    assert "--frames" in capsys.readouterr().err
+
+
+def test_config_prints_loadable_defaults(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["config"]) == 0
+    assert config_from_dict(tomllib.loads(capsys.readouterr().out)) == Config()
+
+
+def test_config_check_names_the_bad_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "site.toml"
+    bad.write_text("[stabilizer]\nconsistency_steps = -1\n")
+    assert main(["config", "--check", str(bad)]) == 2
+    assert "stabilizer.consistency_steps" in capsys.readouterr().err
+
+
+def test_the_console_script_is_installed() -> None:
+    result = subprocess.run([Path(sys.executable).with_name("riskland"), "states"], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == mermaid_diagram()
+
+
+def test_the_readme_shows_the_state_machine_as_it_is() -> None:
+    assert mermaid_diagram() in (ROOT / "README.md").read_text()

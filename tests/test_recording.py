@@ -1,0 +1,32 @@
+from pathlib import Path
+
+import pytest
+
+from pointmass import PointMass, fly, ring_field
+from riskland.config import Config
+from riskland.errors import RisklandError
+from riskland.recording import DecisionLog, read_decisions
+
+
+def test_a_flight_log_replays_as_the_same_decisions(tmp_path: Path) -> None:
+    field, grid = ring_field((3.0, 2.0), size_m=60.0)
+    decisions = fly(Config(), PointMass(0.0, 0.0, 10.0), field, grid, t_max_s=4.0)
+    path = tmp_path / "run" / "decisions.jsonl"
+    with DecisionLog(path) as log:
+        for decision in decisions:
+            log.write(decision)
+    replayed = list(read_decisions(path))
+    assert replayed == decisions
+    assert any(d.frame is not None and d.frame.alternatives for d in replayed)
+
+
+def test_a_damaged_log_names_the_file_and_line(tmp_path: Path) -> None:
+    field, grid = ring_field((3.0, 2.0), size_m=60.0)
+    decisions = fly(Config(), PointMass(0.0, 0.0, 10.0), field, grid, t_max_s=0.2)
+    path = tmp_path / "decisions.jsonl"
+    with DecisionLog(path) as log:
+        log.write(decisions[0])
+    with path.open("a") as f:
+        f.write('{"schema": 1, "t": "half a line"\n')
+    with pytest.raises(RisklandError, match=r"decisions.jsonl:2: not a riskland decision record"):
+        list(read_decisions(path))
