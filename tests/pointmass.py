@@ -73,7 +73,7 @@ class PointMass:
 
     def telemetry(self, t: float) -> Telemetry:
         p = self.pose()
-        return Telemetry(t, p.north_m, p.east_m, p.down_m, p.roll_rad, p.pitch_rad, p.yaw_rad, self.mode, self.landed)
+        return Telemetry(p.north_m, p.east_m, p.down_m, p.roll_rad, p.pitch_rad, p.yaw_rad, t=t, mode=self.mode, landed=self.landed)
 
 
 def fly(

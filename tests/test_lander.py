@@ -56,7 +56,7 @@ class Rig:
         return self.lander.state
 
     def telemetry(self) -> Telemetry:
-        return Telemetry(self.t, self.north, self.east, -self.altitude, 0.0, 0.0, 0.3, self.mode, self.landed)
+        return Telemetry(self.north, self.east, -self.altitude, 0.0, 0.0, 0.3, t=self.t, mode=self.mode, landed=self.landed)
 
     def step(
         self,

@@ -12,6 +12,7 @@ integer values at pixel centres (OpenCV's convention), so the image centre is ((
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -29,8 +30,8 @@ _MIN_RAY_DOWN = 1e-6
 
 
 @dataclass(frozen=True)
-class Pose:
-    """Vehicle position in local NED and attitude (ZYX Euler, radians). Refuses NaN and inf."""
+class PoseValues:
+    """Position in local NED (metres) and ZYX Euler attitude (radians), not yet checked."""
 
     north_m: float
     east_m: float
@@ -39,15 +40,27 @@ class Pose:
     pitch_rad: float = 0.0
     yaw_rad: float = 0.0
 
+    def non_finite_field(self) -> str | None:
+        """The first pose field that is not a finite number, or None."""
+        for f in dataclasses.fields(PoseValues):
+            value = getattr(self, f.name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                return f.name
+        return None
+
+
+@dataclass(frozen=True)
+class Pose(PoseValues):
+    """A vehicle pose the core can use: it refuses NaN and inf."""
+
     def __post_init__(self) -> None:
         self.check()
 
     def check(self) -> None:
         """Raise InvalidInputError naming the first field that is not a finite number."""
-        for name in ("north_m", "east_m", "down_m", "roll_rad", "pitch_rad", "yaw_rad"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise InvalidInputError(f"pose.{name} must be a finite number, got {value!r}")
+        name = self.non_finite_field()
+        if name is not None:
+            raise InvalidInputError(f"pose.{name} must be a finite number, got {getattr(self, name)!r}")
 
     @property
     def altitude_m(self) -> float:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from enum import Enum
 
-from riskland.geometry import Pose
+from riskland.geometry import Pose, PoseValues
 
 
 class FlightMode(str, Enum):
@@ -15,34 +16,22 @@ class FlightMode(str, Enum):
     OTHER = "other"
 
 
-_POSE_FIELDS = ("north_m", "east_m", "down_m", "roll_rad", "pitch_rad", "yaw_rad")
-
-
-@dataclass(frozen=True)
-class Telemetry:
-    """One telemetry sample. Unlike Pose it may hold NaN, as a link can deliver; the lander
-    checks it at its entry (`problem`) and refuses it there."""
+@dataclass(frozen=True, kw_only=True)
+class Telemetry(PoseValues):
+    """One telemetry sample at time `t`. Unlike Pose it may hold NaN, as a link can deliver;
+    the lander checks it at its entry (`problem`) and refuses it there."""
 
     t: float
-    north_m: float
-    east_m: float
-    down_m: float
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
-    yaw_rad: float = 0.0
     mode: FlightMode = FlightMode.OTHER
     landed: bool = False
 
     def problem(self) -> str | None:
         """Why this sample is unusable, naming the field; None when it is fine."""
-        for name in ("t",) + _POSE_FIELDS:
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                return f"telemetry.{name} is {value!r}"
-        return None
+        name = "t" if not (isinstance(self.t, (int, float)) and math.isfinite(self.t)) else self.non_finite_field()
+        return None if name is None else f"telemetry.{name} is {getattr(self, name)!r}"
 
     def pose(self) -> Pose:
-        return Pose(*(getattr(self, name) for name in _POSE_FIELDS))
+        return Pose(*(getattr(self, f.name) for f in dataclasses.fields(PoseValues)))
 
     @property
     def altitude_m(self) -> float:
