@@ -172,3 +172,17 @@ def test_a_view_reaching_the_horizon_is_not_folded_into_the_map() -> None:
     result = memory.update(CAMERA, Pose(0, 0, -20, 0.0, math.radians(70), 0.0), np.full((360, 640), 4, np.uint8))
     assert not result.accepted and "horizon" in result.reason
     assert not memory.cells.any()
+
+
+def test_pixels_that_show_no_ground_leave_the_map_as_it_was() -> None:
+    memory = RiskMemory(MemoryConfig())
+    pose = Pose.at(0, 0, 20)
+    memory.update(CAMERA, pose, np.full((360, 640), 2, np.uint8))
+    risk = np.full((360, 640), UNKNOWN, np.uint8)
+    risk[:, 320:] = 4  # the right half shows a hazard, the left half nothing at all
+    memory.update(CAMERA, pose, risk)
+    view = memory.local_view(CAMERA, pose)
+    assert (view[:, 10:300] == 2).all() and (view[:, 340:] == 4).all()
+    fresh = RiskMemory(MemoryConfig())
+    fresh.update(CAMERA, pose, risk)
+    assert (fresh.local_view(CAMERA, pose)[:, 10:300] == UNKNOWN).all()

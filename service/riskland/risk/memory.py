@@ -21,7 +21,12 @@ from riskland.geometry import CameraModel, GroundGrid, Pose, render_from_ground
 
 MAX_LEVEL = 4
 UNKNOWN = 255
-"""The value of never-seen ground in level images returned by the memory."""
+"""Never-seen ground in level images the memory returns, and "no ground seen here" (outside a
+scene, a masked pixel) in risk images given to it: such pixels leave the map as it was."""
+
+# risk level -> stored cell (level + 1); UNKNOWN -> 0, which the max leaves alone.
+_ENCODE = np.zeros(256, np.uint8)
+_ENCODE[: MAX_LEVEL + 1] = np.arange(1, MAX_LEVEL + 2)
 
 
 @dataclass(frozen=True)
@@ -40,13 +45,14 @@ def _translation(dx: float, dy: float) -> np.ndarray:
 
 
 def check_risk_image(camera: CameraModel, risk: np.ndarray) -> None:
-    """Refuse a risk image that does not fit the camera or holds levels outside 0..4."""
+    """Refuse a risk image that does not fit the camera or holds values other than 0..4 and UNKNOWN."""
     expected = (camera.height_px, camera.width_px)
     if not isinstance(risk, np.ndarray) or risk.dtype != np.uint8 or risk.shape != expected:
         got = f"{risk.dtype} {risk.shape}" if isinstance(risk, np.ndarray) else type(risk).__name__
         raise InvalidInputError(f"risk image must be uint8 of shape {expected}, got {got}")
-    if int(risk.max()) > MAX_LEVEL:
-        raise InvalidInputError(f"risk image holds level {int(risk.max())}; levels are 0..{MAX_LEVEL}")
+    bad = (risk > MAX_LEVEL) & (risk != UNKNOWN)
+    if bad.any():
+        raise InvalidInputError(f"risk image holds level {int(risk[bad][0])}; levels are 0..{MAX_LEVEL}, or {UNKNOWN} for no ground")
 
 
 class RiskMemory:
@@ -102,7 +108,8 @@ class RiskMemory:
         )
 
     def update(self, camera: CameraModel, pose: Pose, risk: np.ndarray) -> MemoryUpdate:
-        """Fold one risk image (uint8 levels 0..4, the camera's size) seen from `pose` in."""
+        """Fold one risk image (uint8 levels 0..4, or UNKNOWN where no ground was seen; the
+        camera's size) seen from `pose` in."""
         if not isinstance(pose, Pose):
             raise InvalidInputError(f"pose must be a Pose, got {type(pose).__name__}")
         pose.check()
@@ -128,7 +135,7 @@ class RiskMemory:
         # Nearest-neighbour sampling would skip hazards between samples when the image is finer
         # than the grid; a max filter the size of one cell first makes it a max-pool.
         cell_in_px = self.resolution_m / camera.gsd_m(pose.altitude_m)
-        encoded = cv2.add(risk, 1)
+        encoded = cv2.LUT(risk, _ENCODE)
         if cell_in_px >= 1.5:
             k = math.ceil(cell_in_px)
             encoded = cv2.dilate(encoded, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
