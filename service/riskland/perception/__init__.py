@@ -1,0 +1,1 @@
+"""Perception: class set, class→risk tables and segmenters."""
