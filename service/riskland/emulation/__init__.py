@@ -1,0 +1,1 @@
+"""Emulated flight: scenes, the synthetic generator, vehicle dynamics and the closed loop."""

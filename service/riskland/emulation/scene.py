@@ -1,0 +1,220 @@
+"""A Scene: nadir aerial ground truth for the emulator (the format DESIGN.md describes).
+
+A scene has a background (an image, or a video played in time), its scale, optional per-pixel
+labels (internal class ids) and optional moving agents. The world origin is the centre of the
+background, north up and east right, so a scene is a GroundGrid of `metres_per_pixel`.
+
+The scale is either `metres_per_pixel`, or VIVA-SAFELAND's convention: the altitude the video
+was shot from (`altitude_m`, or the first `rel_alt` of a DJI `.SRT`) with the camera's HFOV.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from riskland.emulation.agents import AgentBoxes, AgentTracks
+from riskland.errors import RisklandError
+from riskland.geometry import GroundGrid
+
+DEFAULT_HFOV_DEG = 82.1
+_VIDEO_SUFFIXES = {".mp4", ".mov", ".avi", ".mkv", ".m4v", ".webm"}
+_MANIFEST_KEYS = {"name", "background", "metres_per_pixel", "altitude_m", "srt", "hfov_deg", "labels", "agents", "agents_fps"}
+
+
+class SceneError(RisklandError):
+    """A scene cannot be loaded; the message names the file or key at fault."""
+
+
+class VideoBackground:
+    """Frames of a video by time; reads forward and seeks only when time goes back."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._capture = cv2.VideoCapture(str(path))
+        ok, frame = self._capture.read() if self._capture.isOpened() else (False, None)
+        if not ok:
+            raise SceneError(f"{path}: cannot read video (missing, corrupt or an unknown codec)")
+        self.fps = self._capture.get(cv2.CAP_PROP_FPS) or 30.0
+        self.first = frame
+        self._index, self._frame = 0, frame
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.first.shape
+
+    def frame(self, t: float) -> np.ndarray:
+        index = max(0, int(t * self.fps))
+        if index < self._index:
+            self._capture.set(cv2.CAP_PROP_POS_FRAMES, index)
+            self._index = index - 1
+        while self._index < index:
+            ok, frame = self._capture.read()
+            if not ok:  # past the end: the last frame stays
+                break
+            self._index, self._frame = self._index + 1, frame
+        return self._frame
+
+
+@dataclass
+class Scene:
+    name: str
+    background: np.ndarray | VideoBackground
+    metres_per_pixel: float
+    labels: np.ndarray | None = None
+    agents: AgentTracks = field(default_factory=AgentTracks.empty)
+    dynamic: bool = True
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.metres_per_pixel) and self.metres_per_pixel > 0):
+            raise SceneError(f"scene {self.name!r}: metres_per_pixel must be > 0, got {self.metres_per_pixel!r}")
+        if self.labels is not None and self.labels.shape != self.shape_px:
+            raise SceneError(f"scene {self.name!r}: labels are {self.labels.shape[::-1]} px, background {self.shape_px[::-1]} px")
+
+    @property
+    def shape_px(self) -> tuple[int, int]:
+        """(height, width) of the background."""
+        return tuple(self.background.shape[:2])  # type: ignore[return-value]
+
+    @property
+    def grid(self) -> GroundGrid:
+        h, w = self.shape_px
+        r = self.metres_per_pixel
+        return GroundGrid((h - 1) / 2 * r, -(w - 1) / 2 * r, r)
+
+    @property
+    def extent_m(self) -> tuple[float, float]:
+        """(north-south, east-west) size of the scene on the ground."""
+        h, w = self.shape_px
+        return h * self.metres_per_pixel, w * self.metres_per_pixel
+
+    def static(self) -> "Scene":
+        """The same scene frozen at t = 0: first frame, agents where they are then."""
+        return dataclasses.replace(self, dynamic=False)
+
+    def _time(self, t: float) -> float:
+        return t if self.dynamic else 0.0
+
+    def image_at(self, t: float) -> np.ndarray:
+        if isinstance(self.background, VideoBackground):
+            return self.background.frame(self._time(t))
+        return self.background
+
+    def agents_at(self, t: float) -> AgentBoxes:
+        return self.agents.at(self._time(t))
+
+    def save(self, folder: str | Path) -> Path:
+        """Write an image scene as a folder (background.png, labels.png, agents.txt, scene.toml)."""
+        if isinstance(self.background, VideoBackground):
+            raise SceneError("only image scenes can be saved; a video scene already lives in files")
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        lines = [f'name = "{self.name}"', 'background = "background.png"', f"metres_per_pixel = {self.metres_per_pixel!r}"]
+        cv2.imwrite(str(folder / "background.png"), self.background)
+        if self.labels is not None:
+            cv2.imwrite(str(folder / "labels.png"), self.labels)
+            lines.append('labels = "labels.png"')
+        if len(self.agents):
+            self.agents.write_sdd(folder / "agents.txt")
+            lines += ['agents = "agents.txt"', f"agents_fps = {self.agents.fps!r}"]
+        (folder / "scene.toml").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        return folder / "scene.toml"
+
+
+def srt_altitude_m(path: Path) -> float:
+    """The first `rel_alt` of a DJI .SRT subtitle file (the drone's height above take-off)."""
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as err:
+        raise SceneError(f"{path}: cannot read SRT ({err.strerror})") from None
+    match = re.search(r"rel_alt\s*[:=]\s*(-?[0-9.]+)", text)
+    if not match:
+        raise SceneError(f"{path}: no rel_alt in this SRT file")
+    return float(match.group(1))
+
+
+def metres_per_pixel_from_altitude(altitude_m: float, width_px: int, hfov_deg: float) -> float:
+    """VIVA-SAFELAND's scale: a nadir frame `width_px` wide shot at `altitude_m` with `hfov_deg`."""
+    return 2.0 * altitude_m * math.tan(math.radians(hfov_deg) / 2.0) / width_px
+
+
+def _file(base: Path, data: dict[str, Any], key: str, source: Path) -> Path:
+    value = data[key]
+    if not isinstance(value, str):
+        raise SceneError(f"{source}: {key}: expected a file name, got {value!r}")
+    path = (base / value).resolve()
+    if not path.is_file():
+        raise SceneError(f"{source}: {key}: no such file {path}")
+    return path
+
+
+def _number(data: dict[str, Any], key: str, source: Path) -> float:
+    value = data[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise SceneError(f"{source}: {key}: must be a number > 0, got {value!r}")
+    return float(value)
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Load a scene from a TOML manifest, or from a folder holding `scene.toml`."""
+    path = Path(path)
+    manifest = path / "scene.toml" if path.is_dir() else path
+    if not manifest.is_file():
+        what = "folder has no scene.toml" if path.is_dir() else "no such scene manifest"
+        raise SceneError(f"{path}: {what}")
+    try:
+        data = tomllib.loads(manifest.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise SceneError(f"{manifest}: not valid TOML ({err})") from None
+    unknown = sorted(set(data) - _MANIFEST_KEYS)
+    if unknown:
+        raise SceneError(f"{manifest}: {unknown[0]}: unknown key (known: {', '.join(sorted(_MANIFEST_KEYS))})")
+    if "background" not in data:
+        raise SceneError(f"{manifest}: background: missing (an image or a video)")
+    base = manifest.parent
+    background_path = _file(base, data, "background", manifest)
+    background: np.ndarray | VideoBackground
+    if background_path.suffix.lower() in _VIDEO_SUFFIXES:
+        background = VideoBackground(background_path)
+    else:
+        image = cv2.imread(str(background_path), cv2.IMREAD_COLOR)
+        if image is None:
+            raise SceneError(f"{manifest}: background: cannot read image {background_path}")
+        background = image
+    width = background.shape[1]
+
+    hfov = _number(data, "hfov_deg", manifest) if "hfov_deg" in data else DEFAULT_HFOV_DEG
+    given = [k for k in ("metres_per_pixel", "altitude_m", "srt") if k in data]
+    if len(given) != 1:
+        problem = "missing" if not given else f"given {len(given)} ways ({', '.join(given)})"
+        raise SceneError(f"{manifest}: scale {problem}: give exactly one of metres_per_pixel, altitude_m (with hfov_deg) or srt")
+    if given[0] == "metres_per_pixel":
+        mpp = _number(data, "metres_per_pixel", manifest)
+    elif given[0] == "altitude_m":
+        mpp = metres_per_pixel_from_altitude(_number(data, "altitude_m", manifest), width, hfov)
+    else:
+        mpp = metres_per_pixel_from_altitude(srt_altitude_m(_file(base, data, "srt", manifest)), width, hfov)
+
+    labels = None
+    if "labels" in data:
+        labels_path = _file(base, data, "labels", manifest)
+        labels = cv2.imread(str(labels_path), cv2.IMREAD_UNCHANGED)
+        if labels is None or labels.ndim != 2 or labels.dtype != np.uint8:
+            raise SceneError(f"{manifest}: labels: {labels_path} must be a single-channel 8-bit image of class ids")
+    agents = AgentTracks.empty()
+    if "agents" in data:
+        fps = _number(data, "agents_fps", manifest) if "agents_fps" in data else 30.0
+        agents = AgentTracks.read_sdd(_file(base, data, "agents", manifest), fps)
+    name = data.get("name", manifest.parent.name if manifest.name == "scene.toml" else manifest.stem)
+    try:
+        return Scene(str(name), background, mpp, labels, agents)
+    except SceneError as err:
+        raise SceneError(f"{manifest}: {err}") from None
