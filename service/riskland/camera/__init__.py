@@ -1,0 +1,1 @@
+"""Camera sources. The scene camera renders views of an emulated scene."""

@@ -1,0 +1,90 @@
+"""A camera flying over a Scene: the frame and its exact labels for a pose, at a time.
+
+The background is warped through the pose's ground→image homography (roll, pitch and yaw
+honoured). Ground outside the scene is not invented: its pixels are black in the image and
+NO_GROUND in the labels. Agents are projected as ground polygons and drawn into both, so the
+labels of what moves are exact too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from riskland.emulation.agents import AgentBoxes
+from riskland.emulation.scene import Scene
+from riskland.geometry import CameraModel, Pose, render_from_ground
+from riskland.perception.classes import NO_GROUND, Cls
+
+METRIC_ALTITUDE_M = 30.0
+_AGENT_BGR = {
+    Cls.VEHICLE: [(30, 30, 200), (200, 200, 200), (25, 25, 25), (160, 90, 30), (235, 235, 240), (40, 120, 200)],
+    Cls.PERSON: [(40, 40, 180), (180, 60, 40), (30, 160, 200), (200, 200, 200), (60, 60, 60), (150, 40, 150)],
+    Cls.BIKE: [(20, 20, 20), (0, 140, 255), (200, 60, 60)],
+}
+
+
+@dataclass(frozen=True)
+class SceneView:
+    image: np.ndarray  # BGR uint8
+    labels: np.ndarray  # class ids; NO_GROUND outside the scene
+    pose: Pose
+    t: float
+
+
+def _agent_corners(agents: AgentBoxes, scene: Scene) -> np.ndarray:
+    """(n, 4, 2) ground corners (north, east) of the agents' boxes."""
+    x0, y0, x1, y1 = (agents.boxes[:, i] - 0.5 for i in range(4))
+    x1, y1 = x1 + 1.0, y1 + 1.0  # boxes are inclusive pixel ranges
+    cols = np.stack([x0, x1, x1, x0], axis=1)
+    rows = np.stack([y0, y0, y1, y1], axis=1)
+    return scene.grid.to_ground(np.stack([cols, rows], axis=-1))
+
+
+def draw_agents(image: np.ndarray, labels: np.ndarray, agents: AgentBoxes, polygons_px: np.ndarray) -> None:
+    """Fill each agent's polygon (pixels of `image`) with its colour and class."""
+    for poly, cls, track in zip(polygons_px, agents.classes, agents.track_ids):
+        if not np.isfinite(poly).all():
+            continue
+        pts = np.round(poly).astype(np.int32)
+        palette = _AGENT_BGR.get(Cls(int(cls)), [(128, 128, 128)])
+        colour = palette[int(track) % len(palette)]
+        cv2.fillConvexPoly(image, pts, colour)
+        cv2.fillConvexPoly(labels, pts, int(cls))
+        centre = poly.mean(axis=0)
+        inner = np.round(centre + 0.45 * (poly - centre)).astype(np.int32)  # a windscreen, a head
+        cv2.fillConvexPoly(image, inner, tuple(int(v * 0.35) for v in colour))
+
+
+class SceneCamera:
+    def __init__(self, scene: Scene, camera: CameraModel) -> None:
+        self.scene = scene
+        self.camera = camera
+
+    def render(self, pose: Pose, t: float, camera: CameraModel | None = None) -> SceneView:
+        camera = camera or self.camera
+        scene = self.scene
+        image = render_from_ground(scene.image_at(t), scene.grid, camera, pose, interpolation=cv2.INTER_LINEAR, border_value=(0, 0, 0))
+        if scene.labels is not None:
+            labels = render_from_ground(scene.labels, scene.grid, camera, pose, border_value=NO_GROUND)
+        else:
+            # Without labels the scene still knows where it has ground, if not what it is.
+            inside = render_from_ground(np.zeros(scene.shape_px, np.uint8), scene.grid, camera, pose, border_value=NO_GROUND)
+            labels = np.where(inside == NO_GROUND, NO_GROUND, int(Cls.UNKNOWN)).astype(np.uint8)
+        agents = scene.agents_at(t)
+        if len(agents.boxes):
+            polygons = camera.ground_to_image(pose, _agent_corners(agents, scene))
+            with np.errstate(invalid="ignore"):
+                lo, hi = polygons.min(axis=1), polygons.max(axis=1)
+                seen = (hi[:, 0] >= 0) & (hi[:, 1] >= 0) & (lo[:, 0] < camera.width_px) & (lo[:, 1] < camera.height_px)
+            if seen.any():
+                visible = AgentBoxes(agents.boxes[seen], agents.classes[seen], agents.track_ids[seen])
+                draw_agents(image, labels, visible, polygons[seen])
+        return SceneView(image, labels, pose, t)
+
+    def metric_view(self, vehicle: Pose, t: float, altitude_m: float = METRIC_ALTITUDE_M) -> SceneView:
+        """The metric camera C_M: nadir, `altitude_m` above the ground below the vehicle,
+        heading with the vehicle."""
+        return self.render(Pose(vehicle.north_m, vehicle.east_m, -altitude_m, 0.0, 0.0, vehicle.yaw_rad), t)
