@@ -1,0 +1,68 @@
+"""The emulated vehicle: the multirotor plus the parts of an autopilot riskland talks to.
+
+It answers the lander's commands as PX4 or ArduPilot would: START_OFFBOARD switches to offboard
+and follows the streamed setpoints; LAND descends at the autopilot's land speed holding position;
+HOLD and RELEASE hover in place. It reports telemetry with the flight mode and a landed flag.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from riskland.control.lander import Command
+from riskland.control.setpoint import Setpoint
+from riskland.emulation.dynamics import DynamicsConfig, Multirotor, MultirotorState
+from riskland.geometry import Pose, ned_to_heading
+from riskland.telemetry import FlightMode, Telemetry
+
+LAND_SPEED_M_S = 0.7
+_HOLD_KP, _HOLD_KD, _HOLD_TILT = 0.25, 0.35, math.radians(10)
+
+
+class EmulatedVehicle:
+    def __init__(self, start: Pose, dynamics: DynamicsConfig = DynamicsConfig(), seed: int = 0) -> None:
+        state = MultirotorState(np.array([start.north_m, start.east_m, start.down_m]), yaw_rad=start.yaw_rad)
+        self.body = Multirotor(dynamics, state, seed)
+        self.mode = FlightMode.OTHER
+        self._hold_ne = np.array([start.north_m, start.east_m])
+        self._hold_alt = start.altitude_m
+
+    @property
+    def pose(self) -> Pose:
+        return self.body.pose
+
+    @property
+    def landed(self) -> bool:
+        return self.body.state.landed
+
+    def command(self, command: Command) -> None:
+        if command is Command.NONE:
+            return
+        if command is Command.START_OFFBOARD:
+            self.mode = FlightMode.OFFBOARD
+            return
+        # Every other command hands control to the autopilot, which holds where it is.
+        pose = self.pose
+        self._hold_ne, self._hold_alt = pose.ground_xy, pose.altitude_m
+        self.mode = FlightMode.LAND if command is Command.LAND else FlightMode.OTHER
+
+    def _autopilot_setpoint(self) -> Setpoint:
+        """Position hold, descending in LAND: level tilt toward the held point."""
+        s = self.body.state
+        error = ned_to_heading(self._hold_ne - s.position_ned[:2], s.yaw_rad)
+        velocity = ned_to_heading(s.velocity_ned[:2], s.yaw_rad)
+        forward, right = _HOLD_KP * error - _HOLD_KD * velocity
+        pitch, roll = float(np.clip(-forward, -_HOLD_TILT, _HOLD_TILT)), float(np.clip(right, -_HOLD_TILT, _HOLD_TILT))
+        climb = -LAND_SPEED_M_S if self.mode is FlightMode.LAND else 0.8 * (self._hold_alt + s.position_ned[2])
+        return Setpoint.from_radians(roll, pitch, s.yaw_rad, climb)
+
+    def step(self, setpoint: Setpoint | None, dt: float) -> None:
+        if self.mode is not FlightMode.OFFBOARD or setpoint is None:
+            setpoint = self._autopilot_setpoint()
+        self.body.step(setpoint.roll_rad, setpoint.pitch_rad, setpoint.yaw_rad, setpoint.climb_m_s, dt)
+
+    def telemetry(self, t: float) -> Telemetry:
+        p = self.body.measured_pose()
+        return Telemetry(p.north_m, p.east_m, p.down_m, p.roll_rad, p.pitch_rad, p.yaw_rad, t=t, mode=self.mode, landed=self.landed)
