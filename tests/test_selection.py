@@ -72,3 +72,22 @@ def test_cost_is_alpha_risk_plus_beta_distance() -> None:
     np.testing.assert_allclose(cost, 2.0 * field + 0.5 * 0.2 * np.hypot(us, vs), rtol=1e-5)
     best = selector.select(field, (0, 0), 0.2)[0]
     assert best.cost == pytest.approx(float(cost.min()), rel=1e-6)
+
+
+def test_hysteresis_keeps_the_current_spot_against_a_barely_better_one() -> None:
+    field = _field_with_safe_spots((30, 45), (130, 45))
+    field[42:49, 127:134] = 0.0
+    field[42:49, 27:34] = 0.05  # the current spot: a hair riskier
+    selector = SpotSelector(SelectionConfig(beta_per_m=0.0, switch_margin=0.15))
+    assert selector.select(field, (80, 45), 0.1)[0].u_px >= 127  # no current spot: plain argmin
+    kept = selector.select(field, (80, 45), 0.1, keep_px=(30, 45), keep_radius_m=1.0)[0]
+    assert 27 <= kept.u_px <= 33
+    field[42:49, 27:34] = 0.5  # now clearly worse than the other: switch
+    assert selector.select(field, (80, 45), 0.1, keep_px=(30, 45), keep_radius_m=1.0)[0].u_px >= 127
+
+
+def test_zero_margin_is_the_papers_plain_argmin() -> None:
+    field = _field_with_safe_spots((30, 45), (130, 45))
+    field[42:49, 27:34] = 0.05
+    selector = SpotSelector(SelectionConfig(beta_per_m=0.0, switch_margin=0.0))
+    assert selector.select(field, (80, 45), 0.1, keep_px=(30, 45))[0].u_px >= 127

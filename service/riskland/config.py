@@ -83,6 +83,12 @@ class SelectionConfig:
     beta_per_m: float = param(0.05, "β: cost per metre of ground distance from the point below the vehicle.", lo=0.0)
     alternatives: int = param(3, "How many next-best distinct spots to report.", lo=0, hi=16)
     separation_m: float = param(3.0, "Least ground distance between reported spots.", lo=0.0, lo_open=True)
+    switch_margin: float = param(
+        0.15,
+        "Hysteresis: a spot away from the current p̄ must cost this much less than the best spot near p̄ "
+        "to take its place; 0 is the paper's plain argmin.",
+        lo=0.0,
+    )
 
 
 @dataclass(frozen=True)

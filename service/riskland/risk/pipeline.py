@@ -114,7 +114,11 @@ class RiskPipeline:
         lap("expansion")
 
         nadir = view_camera.ground_to_image(pose, pose.ground_xy)
-        candidates = self.selector.select(risk_f, (round(nadir[0]), round(nadir[1])), gsd)
+        keep = None
+        if self.stabilizer.mean_ne is not None:
+            kept = view_camera.ground_to_image(pose, np.array(self.stabilizer.mean_ne))
+            keep = (round(kept[0]), round(kept[1])) if np.isfinite(kept).all() else None
+        candidates = self.selector.select(risk_f, (round(nadir[0]), round(nadir[1])), gsd, keep, self.config.stabilizer.tau_m)
         spots = [self._spot(view_camera, pose, scale, c) for c in candidates]
         best = spots[0]
         lap("selection")

@@ -3,6 +3,10 @@
 L is the ground distance (metres) from p to the point straight below the vehicle. The paper
 measures it from the image centre; below a tilted body-fixed camera the two differ by metres,
 and it is the point below the vehicle that the vehicle can reach soonest.
+
+With a spot already chosen (p̄), the best spot within τ of it is kept unless another beats it by
+`switch_margin`. Without that hysteresis two far-apart spots of nearly equal cost take turns
+as the argmin, each switch resets the consistency count, and the vehicle hovers.
 """
 
 from __future__ import annotations
@@ -49,16 +53,41 @@ class SpotSelector:
         distance = self._distance_px(risk_f.shape, origin_px)
         return cv2.addWeighted(risk_f, c.alpha, distance, c.beta_per_m * gsd_m, 0.0)
 
-    def select(self, risk_f: np.ndarray, origin_px: tuple[int, int], gsd_m: float) -> list[Candidate]:
+    def _best_near(self, cost: np.ndarray, centre_px: tuple[int, int], radius_px: int) -> tuple[float, tuple[int, int]] | None:
+        """The least cost within `radius_px` of a pixel, or None when that disc is out of view."""
+        h, w = cost.shape
+        u0, v0 = centre_px
+        x0, x1, y0, y1 = max(u0 - radius_px, 0), min(u0 + radius_px + 1, w), max(v0 - radius_px, 0), min(v0 + radius_px + 1, h)
+        if x0 >= x1 or y0 >= y1:
+            return None
+        disc = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.circle(disc, (u0 - x0, v0 - y0), radius_px, 255, -1)
+        if not disc.any():
+            return None
+        min_cost, _, (u, v), _ = cv2.minMaxLoc(cost[y0:y1, x0:x1], disc)
+        return min_cost, (u + x0, v + y0)
+
+    def select(
+        self,
+        risk_f: np.ndarray,
+        origin_px: tuple[int, int],
+        gsd_m: float,
+        keep_px: tuple[int, int] | None = None,
+        keep_radius_m: float = 1.0,
+    ) -> list[Candidate]:
         """The best spot first, then up to `alternatives` next-best spots, each at least
-        `separation_m` from those before it."""
+        `separation_m` from those before it. `keep_px` is the spot chosen so far (p̄), if any."""
         cost = self.cost(risk_f, origin_px, gsd_m)
         separation_px = max(1, round(self.config.separation_m / gsd_m))
         found: list[Candidate] = []
-        for _ in range(1 + self.config.alternatives):
+        for k in range(1 + self.config.alternatives):
             min_cost, _, (u, v), _ = cv2.minMaxLoc(cost)
             if not np.isfinite(min_cost):
                 break
+            if k == 0 and keep_px is not None:
+                near = self._best_near(cost, keep_px, max(1, round(keep_radius_m / gsd_m)))
+                if near is not None and near[0] <= min_cost + self.config.switch_margin:
+                    min_cost, (u, v) = near
             found.append(Candidate(int(u), int(v), float(min_cost), float(risk_f[v, u])))
             # Ruling out the neighbourhood in the cost itself is cheaper than a masked search.
             cv2.circle(cost, (u, v), separation_px, np.inf, thickness=-1)

@@ -40,6 +40,14 @@ class Stabilizer:
         self._window.clear()
         self.count = 0
 
+    @property
+    def mean_ne(self) -> tuple[float, float] | None:
+        """p̄ so far, or None before the first candidate."""
+        if not self._window:
+            return None
+        mean = np.mean(self._window, axis=0)
+        return float(mean[0]), float(mean[1])
+
     def update(self, candidate_ne: np.ndarray, vehicle_ne: np.ndarray, acceptable: bool = True) -> Stability:
         """Add a candidate. `acceptable` False (an unsafe spot) breaks consistency like a far p̄."""
         self._window.append(np.asarray(candidate_ne, dtype=float))
