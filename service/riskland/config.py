@@ -108,13 +108,13 @@ class ControlConfig:
     altitude_kd: float = param(0.2, "Climb rate per m/s of vertical speed, on the measurement.", lo=0.0)
     derivative_tau_s: float = param(0.1, "Time constant of the low-pass filter on every derivative.", lo=0.0)
     max_climb_m_s: float = param(2.0, "Largest commanded climb rate.", lo=0.0, lo_open=True)
-    max_descent_m_s: float = param(2.0, "Largest commanded descent rate.", lo=0.0, lo_open=True)
+    max_descent_m_s: float = param(2.5, "Largest commanded descent rate.", lo=0.0, lo_open=True)
 
 
 @dataclass(frozen=True)
 class DescentConfig:
-    rate_m_s: float = param(1.5, "Δz per second: how fast the altitude target drops while consistent.", lo=0.0, lo_open=True)
-    max_lead_m: float = param(2.0, "The altitude target never runs further than this below the vehicle.", lo=0.0, lo_open=True)
+    rate_m_s: float = param(2.0, "Δz per second: how fast the altitude target drops while consistent.", lo=0.0, lo_open=True)
+    max_lead_m: float = param(3.0, "The altitude target never runs further than this below the vehicle; it must exceed 1.2·rate_m_s/altitude_kp or it caps the descent rate.", lo=0.0, lo_open=True)
 
 
 @dataclass(frozen=True)
