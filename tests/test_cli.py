@@ -15,8 +15,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_bench_json_reports_every_stage(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "--json", "--frames", "200"]) == 0
+    assert main(["bench", "--json", "--frames", "200", "--landings", "1"]) == 0
     report = json.loads(capsys.readouterr().out)
+    emulation = report["emulation"]
+    assert emulation["landings"] == 1 and emulation["wall_s_per_landing"] > 0
+    assert emulation["camera_frames_per_s"] > 0 and emulation["real_time_factor"] > 0
     for stage in STAGES:
         assert 0 < report[stage]["median_ms"] <= report[stage]["p95_ms"]
     assert report["core_total_ms_median"] >= max(report[s]["median_ms"] for s in STAGES)

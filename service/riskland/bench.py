@@ -2,7 +2,8 @@
 
 A seeded ground risk field is flown over along a descending, drifting, slightly tilted path, and
 every frame's stage timings are collected. Rendering the risk frames is not timed: it stands in
-for the camera and the segmentation network.
+for the camera and the segmentation network. Then a few whole emulated landings are flown, for
+the wall time per landing and the emulated frame rate.
 """
 
 from __future__ import annotations
@@ -75,7 +76,30 @@ def run_core_bench(config: Config, frames: int = 300, seed: int = 0, progress: b
     return stats
 
 
-def bench_report(config: Config, frames: int, threads: int, seed: int = 0, progress: bool = True) -> dict[str, object]:
+def run_emulation_bench(config: Config, landings: int, seed: int = 0, progress: bool = True) -> dict[str, float]:
+    """Whole emulated landings over the synthetic scene with the oracle segmenter."""
+    from riskland.emulation.loop import fly_landing, random_starts
+    from riskland.emulation.synthetic import generate_scene
+    from riskland.perception.label_segmenter import LabelSegmenter
+
+    scene = generate_scene(seed)
+    segmenter = LabelSegmenter(config.perception.risk_table or None)
+    results = [
+        fly_landing(scene, start, config, segmenter, seed=i)
+        for i, start in enumerate(tqdm(random_starts(scene, landings, seed + 1), desc="emulated landings", disable=not progress, leave=False))
+    ]
+    wall = sum(r.wall_s for r in results)
+    return {
+        "landings": landings,
+        "wall_s_per_landing": round(wall / landings, 3),
+        "emulated_s_per_landing": round(sum(r.time_s or 0.0 for r in results) / landings, 2),
+        "real_time_factor": round(sum(r.time_s or 0.0 for r in results) / wall, 2),
+        "control_steps_per_s": round(sum(r.steps for r in results) / wall, 1),
+        "camera_frames_per_s": round(sum(r.frames for r in results) / wall, 1),
+    }
+
+
+def bench_report(config: Config, frames: int, threads: int, landings: int = 3, seed: int = 0, progress: bool = True) -> dict[str, object]:
     """The numbers `riskland bench --json` prints."""
     cv2.setNumThreads(threads)
     stats = run_core_bench(config, frames, seed, progress)
@@ -88,6 +112,8 @@ def bench_report(config: Config, frames: int, threads: int, seed: int = 0, progr
         report[stage] = {"median_ms": round(stats[stage].median_ms, 4), "p95_ms": round(stats[stage].p95_ms, 4)}
     report["core_total_ms_median"] = round(stats["core_total"].median_ms, 4)
     report["core_total_ms_p95"] = round(stats["core_total"].p95_ms, 4)
+    if landings:
+        report["emulation"] = run_emulation_bench(config, landings, seed, progress)
     return report
 
 
@@ -101,4 +127,13 @@ def format_report(report: dict[str, object]) -> str:
         s = report[stage]
         lines.append(f"{stage:<16}{s['median_ms']:>12.3f}{s['p95_ms']:>10.3f}")  # type: ignore[index]
     lines.append(f"{'core total':<16}{report['core_total_ms_median']:>12.3f}{report['core_total_ms_p95']:>10.3f}")
+    emulation = report.get("emulation")
+    if emulation:
+        e = emulation  # type: ignore[assignment]
+        lines += [
+            "",
+            f"emulated landings (synthetic scene, oracle segmenter): {e['landings']}",  # type: ignore[index]
+            f"  wall time per landing  {e['wall_s_per_landing']:.2f} s for {e['emulated_s_per_landing']:.1f} s of flight ({e['real_time_factor']:.1f}× real time)",  # type: ignore[index]
+            f"  camera frames per s    {e['camera_frames_per_s']:.0f}   control steps per s {e['control_steps_per_s']:.0f}",  # type: ignore[index]
+        ]
     return "\n".join(lines)

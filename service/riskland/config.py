@@ -137,6 +137,11 @@ class LanderConfig:
 
 
 @dataclass(frozen=True)
+class PerceptionConfig:
+    risk_table: str = param("", "Class→risk TOML (`class = level`); empty for the built-in table.")
+
+
+@dataclass(frozen=True)
 class Config:
     camera: CameraConfig = field(default_factory=CameraConfig)
     memory: MemoryConfig = field(default_factory=MemoryConfig)
@@ -147,6 +152,7 @@ class Config:
     control: ControlConfig = field(default_factory=ControlConfig)
     descent: DescentConfig = field(default_factory=DescentConfig)
     lander: LanderConfig = field(default_factory=LanderConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
 
 
 def _check_value(key: str, value: Any, kind: type, meta: dict[str, Any]) -> Any:

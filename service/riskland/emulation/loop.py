@@ -1,0 +1,157 @@
+"""The lockstep closed loop: scene camera → perception → core → dynamics, on the scene clock.
+
+Control runs at a fixed rate (30 Hz by default) and segmentation every `perception_every`
+steps. Time comes from the step count, never from the wall clock, so a landing runs as fast as
+the machine allows and the same seed gives the same flight. The demo, the tests and the
+benchmark all fly through `fly_landing`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from riskland.camera.scene_camera import SceneCamera, SceneView
+from riskland.config import Config
+from riskland.control.lander import Lander, LanderDecision, LanderInput, RiskFrame, State
+from riskland.emulation.baseline import UncontrolledLander
+from riskland.emulation.dynamics import DynamicsConfig
+from riskland.emulation.scene import Scene
+from riskland.emulation.truth import touchdown_truth
+from riskland.emulation.vehicle import EmulatedVehicle
+from riskland.geometry import CameraModel, Pose
+from riskland.perception.classes import load_risk_table, risk_lut
+
+
+class Segmenter(Protocol):
+    name: str
+
+    def risk(self, view: SceneView) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    rate_hz: float = 30.0
+    perception_every: int = 2
+    t_max_s: float = 180.0
+    dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+
+
+@dataclass(frozen=True)
+class FlightStep:
+    """What the loop hands to an observer (the demo's video, a progress bar) each step."""
+
+    t: float
+    pose: Pose  # true pose
+    decision: LanderDecision
+    view: SceneView | None  # the camera frame, on perception steps
+    risk: np.ndarray | None
+
+
+@dataclass
+class LandingResult:
+    landed: bool
+    touchdown_ne: tuple[float, float] | None
+    time_s: float | None
+    frames: int
+    success: bool
+    nearest_hazard_m: float | None
+    final_state: str
+    wall_s: float
+    steps: int
+    trajectory: np.ndarray  # (n, 4): t, north, east, altitude of the true pose
+    decisions: list[LanderDecision]
+
+    def summary(self) -> dict[str, object]:
+        """The record `summary.json` holds; distances to the centimetre, times to the step."""
+
+        def cm(v: float | None) -> float | None:
+            return None if v is None else round(v, 2)
+
+        return {
+            "landed": self.landed,
+            "touchdown_xy_m": [cm(v) for v in self.touchdown_ne] if self.touchdown_ne else None,
+            "time_s": None if self.time_s is None else round(self.time_s, 3),
+            "frames": self.frames,
+            "success": self.success,
+            "nearest_hazard_m": cm(self.nearest_hazard_m),
+            "final_state": self.final_state,
+            "wall_s": round(self.wall_s, 3),
+            "steps": self.steps,
+        }
+
+
+def fly_landing(
+    scene: Scene,
+    start: Pose,
+    config: Config,
+    segmenter: Segmenter,
+    *,
+    controlled: bool = True,
+    flight: FlightConfig = FlightConfig(),
+    seed: int = 0,
+    observer: Callable[[FlightStep], None] | None = None,
+) -> LandingResult:
+    """Trigger the failsafe at t = 0 over `scene` from `start` and fly until touchdown."""
+    wall0 = time.perf_counter()
+    camera = CameraModel.from_config(config.camera)
+    scene_camera = SceneCamera(scene, camera)
+    vehicle = EmulatedVehicle(start, flight.dynamics, seed)
+    lander = Lander(config, camera) if controlled else UncontrolledLander(config, camera, np.random.default_rng(seed))
+    dt = 1.0 / flight.rate_hz
+    trajectory, decisions = [], []
+    frames, touchdown_t = 0, None
+    for i in range(int(flight.t_max_s * flight.rate_hz) + 1):
+        t = i * dt
+        telemetry = vehicle.telemetry(t)
+        view = risk = frame = None
+        if controlled and i % flight.perception_every == 0 and not vehicle.landed:
+            view = scene_camera.render(vehicle.pose, t)
+            risk = segmenter.risk(view)
+            frame = RiskFrame(t, risk, telemetry.pose())
+            frames += 1
+        decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0)))
+        decisions.append(decision)
+        trajectory.append((t, vehicle.pose.north_m, vehicle.pose.east_m, vehicle.pose.altitude_m))
+        if observer is not None:
+            observer(FlightStep(t, vehicle.pose, decision, view, risk))
+        if vehicle.landed:
+            touchdown_t = t
+            break
+        if decision.state is State.HANDBACK:
+            break  # the pilot or the operator has it now
+        vehicle.command(decision.command)
+        vehicle.step(decision.setpoint, dt)
+
+    touchdown = (vehicle.pose.north_m, vehicle.pose.east_m) if vehicle.landed else None
+    success, nearest = False, None
+    if touchdown is not None:
+        truth = touchdown_truth(scene, touchdown_t or 0.0, touchdown, risk_lut(load_risk_table(config.perception.risk_table or None)), config.risk.high_level)
+        success, nearest = truth.success, truth.nearest_hazard_m
+    return LandingResult(
+        landed=vehicle.landed,
+        touchdown_ne=touchdown,
+        time_s=touchdown_t,
+        frames=frames,
+        success=success,
+        nearest_hazard_m=nearest,
+        final_state=decisions[-1].state.value,
+        wall_s=time.perf_counter() - wall0,
+        steps=len(decisions),
+        trajectory=np.array(trajectory),
+        decisions=decisions,
+    )
+
+
+def random_starts(scene: Scene, count: int, seed: int, altitude_m: tuple[float, float] = (20.0, 60.0), margin_m: float = 50.0) -> list[Pose]:
+    """Seeded level starts, uniform over the scene less `margin_m` from each edge, any heading."""
+    rng = np.random.default_rng(seed)
+    half_ns, half_ew = (e / 2 - margin_m for e in scene.extent_m)
+    return [
+        Pose.at(rng.uniform(-half_ns, half_ns), rng.uniform(-half_ew, half_ew), rng.uniform(*altitude_m), rng.uniform(-np.pi, np.pi))
+        for _ in range(count)
+    ]
