@@ -219,20 +219,29 @@ def config_from_dict(data: dict[str, Any], source: str = "config") -> Config:
     return config
 
 
+def read_toml(path: str | Path, what: str, error: type[Exception] = ConfigError) -> dict[str, Any]:
+    """A TOML file as a dict; an unreadable or invalid file raises `error` naming the file."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as err:
+        raise error(f"{path}: cannot read {what} ({err.strerror})") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not valid TOML (not UTF-8 text)") from None
+    return parse_toml(text, str(path), error)
+
+
+def parse_toml(text: str, source: str, error: type[Exception] = ConfigError) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{source}: not valid TOML ({err})") from None
+
+
 def load_config(path: str | Path | None) -> Config:
     """Load a TOML file (None gives the defaults). Any key may be left out."""
     if path is None:
         return Config()
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read config ({err.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML ({err})") from None
-    return config_from_dict(data, str(path))
+    return config_from_dict(read_toml(path, "config"), str(path))
 
 
 def _toml_value(value: Any) -> str:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from riskland.config import read_toml
 from riskland.emulation.agents import AgentBoxes, AgentTracks
 from riskland.errors import RisklandError
 from riskland.geometry import GroundGrid
@@ -170,10 +170,7 @@ def load_scene(path: str | Path) -> Scene:
     if not manifest.is_file():
         what = "folder has no scene.toml" if path.is_dir() else "no such scene manifest"
         raise SceneError(f"{path}: {what}")
-    try:
-        data = tomllib.loads(manifest.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise SceneError(f"{manifest}: not valid TOML ({err})") from None
+    data = read_toml(manifest, "scene manifest", SceneError)
     unknown = sorted(set(data) - _MANIFEST_KEYS)
     if unknown:
         raise SceneError(f"{manifest}: {unknown[0]}: unknown key (known: {', '.join(sorted(_MANIFEST_KEYS))})")

@@ -6,13 +6,13 @@ the part of a camera view outside a scene; it maps to the memory's UNKNOWN, not 
 
 from __future__ import annotations
 
-import tomllib
 from enum import IntEnum
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from riskland.config import parse_toml, read_toml
 from riskland.errors import ConfigError
 from riskland.risk.memory import MAX_LEVEL, UNKNOWN
 
@@ -39,18 +39,11 @@ def load_risk_table(path: str | Path | None = None) -> dict[Cls, int]:
 
     Every class must be given: a table that forgets one would quietly call it safe."""
     if path is None:
-        text = resources.files("riskland.perception").joinpath("risk_table.toml").read_text(encoding="utf-8")
         source = "built-in risk_table.toml"
+        data = parse_toml(resources.files("riskland.perception").joinpath("risk_table.toml").read_text(encoding="utf-8"), source)
     else:
         source = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as err:
-            raise ConfigError(f"{source}: cannot read risk table ({err.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{source}: not valid TOML ({err})") from None
+        data = read_toml(path, "risk table")
     names = {c.name.lower(): c for c in Cls}
     table: dict[Cls, int] = {}
     for key, level in data.items():
