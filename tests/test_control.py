@@ -6,7 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from riskland.config import ControlConfig
-from riskland.control.pd import AltitudeController, DescentLaw, HorizontalController, PDController, PDGains
+from riskland.control.pid import AltitudeController, DescentLaw, HorizontalController, PIDController, PIDGains
 from riskland.control.setpoint import Setpoint
 
 HERE = np.array([0.0, 0.0])
@@ -40,21 +40,21 @@ def test_the_error_limit_caps_the_command_for_far_targets() -> None:
 
 
 def test_derivative_is_on_the_measurement_so_a_setpoint_jump_gives_no_kick() -> None:
-    pd = PDController(PDGains(kp=1.0, kd=10.0))
+    pd = PIDController(PIDGains(kp=1.0, kd=10.0))
     pd.update(0.0, 0.0, 0.0)
     pd.update(0.0, 0.0, 0.1)
     assert pd.update(5.0, 0.0, 0.2) == pytest.approx(5.0)  # kp·Δ only, however large kd
 
 
 def test_derivative_damps_motion_and_is_filtered() -> None:
-    pd = PDController(PDGains(kp=0.0, kd=1.0, derivative_tau_s=0.1))
+    pd = PIDController(PIDGains(kp=0.0, kd=1.0, derivative_tau_s=0.1))
     outputs = [pd.update(0.0, 2.0 * t, t) for t in np.arange(0, 2.0, 0.01)]  # moving at 2 units/s
     assert outputs[1] > -2.0 * 0.5  # the filter does not pass a step at once
     assert outputs[-1] == pytest.approx(-2.0, rel=1e-3)  # then it settles on −kd·ẏ
 
 
 def test_repeated_time_does_not_divide_by_zero() -> None:
-    pd = PDController(PDGains(kp=1.0, kd=1.0))
+    pd = PIDController(PIDGains(kp=1.0, kd=1.0))
     pd.update(0.0, 0.0, 1.0)
     assert math.isfinite(pd.update(0.0, 1.0, 1.0))
 
@@ -86,3 +86,29 @@ def test_setpoint_is_degrees_with_radian_views() -> None:
     sp = Setpoint.from_radians(math.radians(5), -math.radians(3), math.pi, 1.5)
     assert (sp.roll_deg, sp.pitch_deg, sp.yaw_deg) == pytest.approx((5.0, -3.0, 180.0))
     assert sp.pitch_rad == pytest.approx(-math.radians(3))
+
+
+def test_the_integral_removes_a_steady_offset_and_is_clamped() -> None:
+    pid = PIDController(PIDGains(kp=1.0, kd=0.0, ki=0.5, integral_limit=0.8))
+    outputs = [pid.update(1.0, 0.0, t) for t in np.arange(0.0, 1.0, 0.1)]
+    assert outputs[-1] > outputs[0]  # a standing error builds the integral up
+    for t in np.arange(1.0, 20.0, 0.1):
+        out = pid.update(1.0, 0.0, t)
+    assert pid.integral == pytest.approx(0.8) and out == pytest.approx(1.8)  # clamped: no windup
+
+
+def test_the_integral_holds_when_told_not_to_integrate() -> None:
+    pid = PIDController(PIDGains(kp=0.0, kd=0.0, ki=1.0))
+    for t in np.arange(0.0, 2.0, 0.1):
+        pid.update(5.0, 0.0, t, integrate=False)
+    assert pid.integral == 0.0
+
+
+def test_far_from_the_target_the_horizontal_integral_does_not_wind_up() -> None:
+    controller = HorizontalController(ControlConfig(horizontal_integral_zone_m=3.0))
+    for t in np.arange(0.0, 10.0, 0.1):
+        controller.update(np.array([20.0, 0.0]), HERE, 0.0, t)
+    assert controller.north.integral == 0.0
+    for t in np.arange(10.0, 12.0, 0.1):
+        controller.update(np.array([2.0, 0.0]), HERE, 0.0, t)
+    assert controller.north.integral > 0.0

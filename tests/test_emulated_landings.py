@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from riskland.config import Config
-from riskland.emulation.loop import FlightStep, LandingResult, fly_landing, random_starts
+from riskland.emulation.dynamics import DynamicsConfig
+from riskland.emulation.loop import FlightConfig, FlightStep, LandingResult, fly_landing, random_starts
 from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 from riskland.perception.classes import Cls
 from riskland.perception.label_segmenter import LabelSegmenter
@@ -88,6 +89,14 @@ def test_the_uncontrolled_baseline_succeeds_clearly_less_often(static_runs, dyna
         print(f"\nsuccess of {STARTS}: SC {_rate(sc)}  SU {_rate(su)}  DC {_rate(dc)}  DU {_rate(du)}")
     assert _rate(sc) - _rate(su) >= 4
     assert _rate(dc) - _rate(du) >= 4
+
+
+def test_it_lands_safely_in_wind_gusts_and_sensor_noise(static_scene) -> None:
+    """A PD alone stands 1.8 m downwind of the spot in 3.6 m/s of wind and never descends."""
+    weather = FlightConfig(dynamics=DynamicsConfig(wind_ne_m_s=(3.0, -2.0), gust_sigma_m_s=1.0, position_noise_m=0.05, attitude_noise_rad=0.005))
+    results = [fly_landing(static_scene, p, Config(), SEGMENTER, flight=weather, seed=i) for i, p in enumerate(random_starts(static_scene, 5, seed=21))]
+    _check(results)
+    assert _rate(results) == 5
 
 
 def test_the_same_seed_flies_the_same_landing(static_scene) -> None:

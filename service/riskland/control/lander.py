@@ -20,7 +20,7 @@ from enum import Enum
 import numpy as np
 
 from riskland.config import Config
-from riskland.control.pd import AltitudeController, DescentLaw, HorizontalController
+from riskland.control.pid import AltitudeController, DescentLaw, HorizontalController
 from riskland.control.setpoint import Setpoint
 from riskland.errors import InvalidInputError
 from riskland.geometry import CameraModel, Pose

@@ -7,7 +7,7 @@ import numpy as np
 
 from riskland.config import Config
 from riskland.control.lander import Command, Event, LanderDecision, LanderInput, State
-from riskland.control.pd import AltitudeController, DescentLaw, HorizontalController
+from riskland.control.pid import AltitudeController, DescentLaw, HorizontalController
 from riskland.control.setpoint import Setpoint
 from riskland.geometry import CameraModel
 

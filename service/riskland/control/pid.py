@@ -1,7 +1,13 @@
-"""PD control with the derivative taken on the measurement and low-pass filtered.
+"""The paper's PD control, with an integral term for wind.
 
-Differentiating the measurement, not the error, keeps a jump of the setpoint (a new landing
-spot) from kicking the output; the filter keeps sensor noise from reaching the attitude.
+The derivative is taken on the measurement and low-pass filtered: differentiating the
+measurement, not the error, keeps a jump of the setpoint (a new landing spot) from kicking the
+output, and the filter keeps sensor noise from reaching the attitude.
+
+The paper's horizontal law is PD. Against a steady wind a PD holds the vehicle off its target by
+(drag·wind)/(m·g·Kp): 1.8 m in a 3.6 m/s wind with the default gains, more than τ, so the spot
+never becomes consistent and the vehicle never descends. The integral removes that offset; it is
+clamped (anti-windup) and only integrates near the target, so a long approach does not wind it up.
 """
 
 from __future__ import annotations
@@ -16,16 +22,18 @@ from riskland.geometry import ned_to_heading
 
 
 @dataclass(frozen=True)
-class PDGains:
+class PIDGains:
     kp: float
     kd: float
     derivative_tau_s: float = 0.0
+    ki: float = 0.0
+    integral_limit: float = math.inf
 
 
-class PDController:
-    """u = kp·(setpoint − y) − kd·ẏ_filtered."""
+class PIDController:
+    """u = kp·e + ∫ki·e dt − kd·ẏ_filtered, with e = setpoint − y and the integral clamped."""
 
-    def __init__(self, gains: PDGains) -> None:
+    def __init__(self, gains: PIDGains) -> None:
         self.gains = gains
         self.reset()
 
@@ -33,31 +41,43 @@ class PDController:
         self._last_t: float | None = None
         self._last_y = 0.0
         self.rate = 0.0
+        self.integral = 0.0
 
-    def update(self, setpoint: float, measurement: float, t: float) -> float:
+    def update(self, setpoint: float, measurement: float, t: float, integrate: bool = True) -> float:
+        g = self.gains
+        error = setpoint - measurement
         if self._last_t is not None and t > self._last_t:
             dt = t - self._last_t
             raw = (measurement - self._last_y) / dt
-            alpha = dt / (self.gains.derivative_tau_s + dt)
+            alpha = dt / (g.derivative_tau_s + dt)
             self.rate += alpha * (raw - self.rate)
+            if integrate and g.ki:
+                self.integral = min(max(self.integral + g.ki * error * dt, -g.integral_limit), g.integral_limit)
         if self._last_t is None or t > self._last_t:
             self._last_t, self._last_y = t, measurement
-        return self.gains.kp * (setpoint - measurement) - self.gains.kd * self.rate
+        return g.kp * error + self.integral - g.kd * self.rate
 
 
 class HorizontalController:
     """Target ground point → roll and pitch (radians), tilt-limited.
 
-    PD on north and east gives a desired tilt vector in NED; it is turned into the body's
+    PID on north and east gives a desired tilt vector in NED; it is turned into the body's
     heading frame, where pitching nose-down (negative pitch) moves forward and rolling right
     (positive roll) moves right.
     """
 
     def __init__(self, config: ControlConfig) -> None:
-        gains = PDGains(config.horizontal_kp, config.horizontal_kd, config.derivative_tau_s)
-        self.north = PDController(gains)
-        self.east = PDController(gains)
+        gains = PIDGains(
+            config.horizontal_kp,
+            config.horizontal_kd,
+            config.derivative_tau_s,
+            config.horizontal_ki,
+            math.radians(config.horizontal_integral_limit_deg),
+        )
+        self.north = PIDController(gains)
+        self.east = PIDController(gains)
         self.error_limit_m = config.horizontal_error_limit_m
+        self.integral_zone_m = config.horizontal_integral_zone_m
         self.tilt_limit_rad = math.radians(config.tilt_limit_deg)
 
     def reset(self) -> None:
@@ -70,10 +90,11 @@ class HorizontalController:
         if norm > self.error_limit_m:
             # Clipping the error, not the output, caps the approach speed at kp/kd · limit.
             error *= self.error_limit_m / norm
+        near = norm < self.integral_zone_m
         tilt_ne = np.array(
             [
-                self.north.update(position_ne[0] + error[0], position_ne[0], t),
-                self.east.update(position_ne[1] + error[1], position_ne[1], t),
+                self.north.update(position_ne[0] + error[0], position_ne[0], t, near),
+                self.east.update(position_ne[1] + error[1], position_ne[1], t, near),
             ]
         )
         forward, right = ned_to_heading(tilt_ne, yaw_rad)
@@ -88,7 +109,7 @@ class AltitudeController:
     """z_c = Kp_z·(z_d − z) − Kd_z·ż, as a climb rate (up-positive), rate-limited."""
 
     def __init__(self, config: ControlConfig) -> None:
-        self.pd = PDController(PDGains(config.altitude_kp, config.altitude_kd, config.derivative_tau_s))
+        self.pd = PIDController(PIDGains(config.altitude_kp, config.altitude_kd, config.derivative_tau_s))
         self.max_climb = config.max_climb_m_s
         self.max_descent = config.max_descent_m_s
 
