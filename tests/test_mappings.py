@@ -1,0 +1,56 @@
+import numpy as np
+import pytest
+
+from riskland.perception.classes import Cls, load_risk_table
+from riskland.perception.mappings import ENCODINGS, IGNORE, ColourEncoding, IndexEncoding
+
+# Class counts of each dataset, as ../shared/data/PALETTES.txt lists them.
+SOURCE_CLASSES = {"sdd": 24, "udd5": 5, "udd6": 6, "uavid": 8, "aeroscapes": 12, "isprs": 7, "loveda": 8, "floodnet": 10}
+VALID = {int(c) for c in Cls} | {IGNORE}
+
+
+def test_every_listed_dataset_has_a_mapping_of_all_its_classes() -> None:
+    assert set(ENCODINGS) == set(SOURCE_CLASSES)
+    for key, encoding in ENCODINGS.items():
+        assert len(encoding.classes) == SOURCE_CLASSES[key], key
+        assert len({c[0] for c in encoding.classes}) == len(encoding.classes)  # names unique
+
+
+@pytest.mark.parametrize("key", [k for k, e in ENCODINGS.items() if isinstance(e, IndexEncoding)])
+def test_index_mappings_are_total_over_every_byte(key: str) -> None:
+    encoding = ENCODINGS[key]
+    every_id = np.arange(256, dtype=np.uint8).reshape(16, 16)
+    mapped = encoding.to_internal(every_id)
+    assert set(np.unique(mapped).tolist()) <= VALID
+    assert (mapped.ravel()[len(encoding.classes) :] == IGNORE).all()  # undefined ids are ignored
+
+
+def test_colour_mappings_are_total_over_any_colour() -> None:
+    rng = np.random.default_rng(0)
+    for encoding in (e for e in ENCODINGS.values() if isinstance(e, ColourEncoding)):
+        colours = np.array([rgb for _, rgb, _ in encoding.classes], np.uint8)
+        mask = np.concatenate([colours, rng.integers(0, 256, (50, 3), dtype=np.uint8)])[None]
+        mapped = encoding.to_internal(mask)[0]
+        assert mapped[: len(colours)].tolist() == [t for _, _, t in encoding.classes]
+        assert set(mapped.tolist()) <= VALID
+
+
+def test_mappings_keep_the_risks_that_matter() -> None:
+    """People and vehicles stay critical and lawns stay safe, whatever the source."""
+    risk = load_risk_table()
+    for encoding in ENCODINGS.values():
+        for entry in encoding.classes:
+            name, target = entry[0], entry[-1]
+            if target == IGNORE:
+                continue
+            if name.lower() in {"person", "human", "car", "vehicle", "moving-car", "static-car", "bicycle", "bike", "dog", "animal"}:
+                assert risk[Cls(target)] == 4, (encoding.name, name)
+            if name.lower() in {"grass", "low vegetation", "low-veg"}:
+                assert risk[Cls(target)] == 0, (encoding.name, name)
+
+
+def test_a_mask_of_the_wrong_shape_is_refused() -> None:
+    with pytest.raises(ValueError, match="one class id per pixel"):
+        ENCODINGS["isprs"].to_internal(np.zeros((4, 4, 3), np.uint8))
+    with pytest.raises(ValueError, match="RGB colour"):
+        ENCODINGS["uavid"].to_internal(np.zeros((4, 4), np.uint8))
