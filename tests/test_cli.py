@@ -17,6 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_bench_json_reports_every_stage(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "--json", "--frames", "200", "--landings", "1"]) == 0
     report = json.loads(capsys.readouterr().out)
+    assert report["segment_ms_median"] > 0
+    assert set(report["segmentation"]["network_ms_per_frame_by_batch"]) == {"1", "4", "8"}
     emulation = report["emulation"]
     assert emulation["landings"] == 1 and emulation["wall_s_per_landing"] > 0
     assert emulation["camera_frames_per_s"] > 0 and emulation["real_time_factor"] > 0

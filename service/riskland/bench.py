@@ -99,7 +99,58 @@ def run_emulation_bench(config: Config, landings: int, seed: int = 0, progress: 
     }
 
 
-def bench_report(config: Config, frames: int, threads: int, landings: int = 3, seed: int = 0, progress: bool = True) -> dict[str, object]:
+def run_segment_bench(model_path: str | None, frames: int, threads: int, progress: bool = True) -> dict[str, object]:
+    """Frame in, risk image out, at the camera's resolution; and the network alone per batch.
+
+    Speed depends on the architecture only, so without a model file a randomly initialised
+    network of the default architecture is timed (and the report says so)."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    import torch
+
+    from riskland.perception.classes import Cls
+    from riskland.perception.segmenter import ModelMeta, NetworkSegmenter, save_checkpoint
+    from riskland.perception.unet import UNet
+
+    with tempfile.TemporaryDirectory() as tmp:
+        source = model_path
+        if not model_path or not Path(model_path).is_file():
+            source = str(Path(tmp) / "random.pt")
+            save_checkpoint(source, UNet(len(Cls)).eval(), ModelMeta())
+        segmenter = NetworkSegmenter(source, threads=threads)
+    rng = np.random.default_rng(0)
+    frame = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)
+    for _ in range(5):
+        segmenter.risk_image(frame)
+    times = []
+    for _ in tqdm(range(frames), desc="segment bench", unit="frame", disable=not progress, leave=False):
+        t0 = time.perf_counter()
+        segmenter.risk_image(frame)
+        times.append((time.perf_counter() - t0) * 1e3)
+    h, w = segmenter.meta.input_hw
+    per_batch = {}
+    with torch.inference_mode():
+        for batch in (1, 4, 8):
+            x = torch.zeros(batch, 3, h, w)
+            segmenter.model(x)
+            t0 = time.perf_counter()
+            for _ in range(5):
+                segmenter.model(x)
+            per_batch[str(batch)] = round((time.perf_counter() - t0) / 5 / batch * 1e3, 3)
+    return {
+        "weights": model_path if source == model_path else "random (no model file; same architecture)",
+        "input_hw": [h, w],
+        "segment_ms_median": round(float(np.median(times)), 3),
+        "segment_ms_p95": round(float(np.percentile(times, 95)), 3),
+        "network_ms_per_frame_by_batch": per_batch,
+    }
+
+
+def bench_report(
+    config: Config, frames: int, threads: int, landings: int = 3, seed: int = 0, progress: bool = True, model_path: str | None = None
+) -> dict[str, object]:
     """The numbers `riskland bench --json` prints."""
     cv2.setNumThreads(threads)
     stats = run_core_bench(config, frames, seed, progress)
@@ -112,6 +163,9 @@ def bench_report(config: Config, frames: int, threads: int, landings: int = 3, s
         report[stage] = {"median_ms": round(stats[stage].median_ms, 4), "p95_ms": round(stats[stage].p95_ms, 4)}
     report["core_total_ms_median"] = round(stats["core_total"].median_ms, 4)
     report["core_total_ms_p95"] = round(stats["core_total"].p95_ms, 4)
+    segment = run_segment_bench(model_path, min(frames, 200), threads, progress)
+    report["segment_ms_median"] = segment.pop("segment_ms_median")
+    report["segmentation"] = segment
     if landings:
         report["emulation"] = run_emulation_bench(config, landings, seed, progress)
     return report
@@ -127,6 +181,13 @@ def format_report(report: dict[str, object]) -> str:
         s = report[stage]
         lines.append(f"{stage:<16}{s['median_ms']:>12.3f}{s['p95_ms']:>10.3f}")  # type: ignore[index]
     lines.append(f"{'core total':<16}{report['core_total_ms_median']:>12.3f}{report['core_total_ms_p95']:>10.3f}")
+    seg = report["segmentation"]
+    lines += [
+        "",
+        f"segmentation, {w}×{h} frame in, risk image out (net input {seg['input_hw'][1]}×{seg['input_hw'][0]}; weights: {seg['weights']})",  # type: ignore[index]
+        f"  median {report['segment_ms_median']:.2f} ms   p95 {seg['segment_ms_p95']:.2f} ms   network per frame by batch: "  # type: ignore[index]
+        + ", ".join(f"{b}: {ms:.2f} ms" for b, ms in seg["network_ms_per_frame_by_batch"].items()),  # type: ignore[index]
+    ]
     emulation = report.get("emulation")
     if emulation:
         e = emulation  # type: ignore[assignment]

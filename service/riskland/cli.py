@@ -22,7 +22,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     if args.landings < 0:
         raise RisklandError(f"--landings: must be ≥ 0, got {args.landings}")
-    report = bench_report(config, args.frames, args.threads, args.landings, progress=not args.json and sys.stderr.isatty())
+    report = bench_report(config, args.frames, args.threads, args.landings, progress=not args.json and sys.stderr.isatty(), model_path=args.model)
     print(json.dumps(report) if args.json else format_report(report))
     return 0
 
@@ -64,6 +64,77 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _default_model() -> str:
+    from pathlib import Path
+
+    return str(Path(__file__).resolve().parents[2] / "models" / "riskland-unet.pt")
+
+
+def _cmd_segment(args: argparse.Namespace) -> int:
+    import cv2
+    import numpy as np
+
+    from riskland.overlay import tint_risk
+    from riskland.perception.classes import Cls
+
+    if args.list_classes:
+        for c in Cls:
+            print(f"{int(c):>3}  {c.name.lower()}")
+        return 0
+    if not args.image:
+        raise RisklandError("segment: give an IMAGE (or --list-classes)")
+    from riskland.perception.segmenter import NetworkSegmenter
+    from riskland.perception.tiling import segment_at_scale
+
+    image = cv2.imread(args.image, cv2.IMREAD_COLOR)
+    if image is None:
+        raise RisklandError(f"{args.image}: cannot read image")
+    if args.metres_per_pixel is not None and not args.metres_per_pixel > 0:
+        raise RisklandError(f"--metres-per-pixel: must be > 0, got {args.metres_per_pixel}")
+    segmenter = NetworkSegmenter(args.model, threads=args.threads)
+    ids = segment_at_scale(segmenter, image, args.metres_per_pixel) if args.metres_per_pixel else segmenter.classes(image)
+    risk = cv2.LUT(ids, segmenter.lut)
+    written = []
+    for path, data in ((args.out, ids), (args.risk, risk), (args.overlay, tint_risk(image, risk, 0.45) if args.overlay else None)):
+        if path:
+            if not cv2.imwrite(path, data):
+                raise RisklandError(f"{path}: cannot write image")
+            written.append(path)
+    counts = np.bincount(ids.ravel(), minlength=len(Cls)) / ids.size
+    print("  ".join(f"{Cls(i).name.lower()} {100 * f:.0f}%" for i, f in enumerate(counts) if f >= 0.005))
+    if written:
+        print("wrote " + ", ".join(written))
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from riskland.perception.segmenter import export_torchscript, load_model
+
+    model, meta = load_model(args.model)
+    export_torchscript(model, meta, args.torchscript)
+    print(f"wrote {args.torchscript}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from riskland.perception.data import load_image_mask_folder, load_real_pairs
+    from riskland.perception.train import TrainConfig, train
+
+    real = load_real_pairs(args.real_pairs, exclude=tuple(args.hold_out)) if args.real_pairs else []
+    for spec in args.dataset:
+        try:
+            folder, encoding, mpp = spec.rsplit(":", 2)
+            real += load_image_mask_folder(folder, encoding, float(mpp))
+        except ValueError:
+            raise RisklandError(f"--dataset: expected FOLDER:ENCODING:METRES_PER_PIXEL, got {spec!r}") from None
+    config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads)
+    names = sorted({p.name.split("/")[0] for p in real})
+    trained_on = " + ".join((["synthetic"] if not args.no_synthetic else []) + names)
+    losses = train(config, args.out, real, synthetic=not args.no_synthetic, resume=args.resume, trained_on=trained_on)
+    print(f"loss {sum(losses[:20]) / min(20, len(losses)):.3f} -> {sum(losses[-20:]) / min(20, len(losses)):.3f}; wrote {args.out}/model.pt")
+    return 0
+
+
 def _cmd_config(args: argparse.Namespace) -> int:
     if args.check:
         load_config(args.check)
@@ -88,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--frames", type=int, default=300, help="frames to time (≥ 200; default 300)")
     bench.add_argument("--threads", type=int, default=2, help="OpenCV threads (default 2, a small companion computer)")
     bench.add_argument("--landings", type=int, default=3, help="whole emulated landings to time (default 3; 0 skips)")
+    bench.add_argument("--model", default=_default_model(), help="segmentation model to time (default: models/riskland-unet.pt)")
     bench.add_argument("--config", help="TOML configuration (default: built-in defaults)")
     bench.set_defaults(func=_cmd_bench)
 
@@ -102,6 +174,36 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--config", help="TOML configuration (default: built-in defaults)")
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_cmd_demo)
+
+    segment = sub.add_parser("segment", help="segment an aerial image into classes and risk")
+    segment.add_argument("image", nargs="?", help="the image (BGR as any OpenCV-readable file)")
+    segment.add_argument("--model", default=_default_model(), help="model file (default: models/riskland-unet.pt)")
+    segment.add_argument("--metres-per-pixel", type=float, help="the image's ground scale: segment it in tiles at the model's scale")
+    segment.add_argument("--out", metavar="MASK.png", help="write the class ids (see --list-classes)")
+    segment.add_argument("--risk", metavar="RISK.png", help="write the risk levels 0..4")
+    segment.add_argument("--overlay", metavar="OVERLAY.png", help="write the image with the risk tinted over it")
+    segment.add_argument("--list-classes", action="store_true", help="list the class ids and stop")
+    segment.add_argument("--threads", type=int, default=2)
+    segment.set_defaults(func=_cmd_segment)
+
+    export = sub.add_parser("export", help="export a model to TorchScript")
+    export.add_argument("model", help="a model file written by riskland train")
+    export.add_argument("--torchscript", required=True, metavar="OUT.ts", help="where to write the TorchScript model")
+    export.set_defaults(func=_cmd_export)
+
+    train = sub.add_parser("train", help="train the segmentation network")
+    train.add_argument("--out", required=True, help="folder for checkpoint.pt and model.pt")
+    train.add_argument("--steps", type=int, default=3000)
+    train.add_argument("--batch", type=int, default=12)
+    train.add_argument("--lr", type=float, default=3e-3)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--threads", type=int, default=2)
+    train.add_argument("--real-pairs", help="the real_pairs folder of ../shared/data (Potsdam, Vaihingen, LoveDA)")
+    train.add_argument("--hold-out", action="append", default=[], metavar="NAME", help="leave a real pair out (e.g. vaihingen); repeatable")
+    train.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP", help="images/ + masks/ dataset; repeatable")
+    train.add_argument("--no-synthetic", action="store_true", help="do not train on the synthetic generator")
+    train.add_argument("--resume", action="store_true", help="go on from OUT/checkpoint.pt")
+    train.set_defaults(func=_cmd_train)
 
     config = sub.add_parser("config", help="print the documented default configuration, or check a file")
     config.add_argument("--check", metavar="FILE", help="validate FILE and report the first key at fault")

@@ -1,0 +1,205 @@
+"""Training samples for the segmentation network: real labelled pairs, user datasets and the
+synthetic generator, at the network's input size, with the augmentation drones need.
+
+Every sample is a (BGR uint8 image, label) pair of the same size; labels are riskland class ids
+or IGNORE. Real images are cut at a random ground scale, as a camera at a random altitude would
+see them, and turned by a random heading; synthetic views are rendered through the scene camera
+with a random pose.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from riskland.camera.scene_camera import SceneCamera
+from riskland.emulation.synthetic import SyntheticSpec, generate_scene
+from riskland.errors import RisklandError
+from riskland.geometry import CameraModel, Pose
+from riskland.perception.classes import NO_GROUND
+from riskland.perception.mappings import ENCODINGS, IGNORE, ISPRS, LOVEDA
+
+_IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
+
+
+@dataclass(frozen=True)
+class LabelledImage:
+    name: str
+    image: np.ndarray  # BGR uint8
+    labels: np.ndarray  # riskland ids or IGNORE
+    metres_per_pixel: float
+
+
+def _read_pair(image_path: Path, mask_path: Path, to_internal: Callable[[np.ndarray], np.ndarray], grey: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    image = cv2.imread(str(image_path), cv2.IMREAD_COLOR)
+    mask = cv2.imread(str(mask_path), cv2.IMREAD_UNCHANGED)
+    if image is None or mask is None:
+        raise RisklandError(f"cannot read {image_path if image is None else mask_path}")
+    if mask.ndim == 3:
+        mask = cv2.cvtColor(mask, cv2.COLOR_BGR2RGB)
+    if mask.shape[:2] != image.shape[:2]:
+        raise RisklandError(f"{mask_path}: mask is {mask.shape[1::-1]}, image {image.shape[1::-1]}")
+    if grey:
+        # False-colour IR-R-G would teach that red means vegetation; its brightness is honest.
+        image = cv2.cvtColor(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), cv2.COLOR_GRAY2BGR)
+    return image, to_internal(mask)
+
+
+def load_real_pairs(root: str | Path, exclude: tuple[str, ...] = ()) -> list[LabelledImage]:
+    """The labelled crops of `../shared/data/real_pairs` (Potsdam, Vaihingen as grey, LoveDA)."""
+    root = Path(root)
+    sources = [("potsdam", ISPRS, 0.05, False), ("vaihingen", ISPRS, 0.09, True), ("loveda", LOVEDA, 0.3, False)]
+    pairs = []
+    for folder, encoding, mpp, grey in sources:
+        for image_path in sorted((root / folder / "img_dir").glob("*.png")):
+            name = f"{folder}/{image_path.stem}"
+            if name in exclude or folder in exclude:
+                continue
+            image, labels = _read_pair(image_path, root / folder / "ann_dir" / image_path.name, encoding.to_internal, grey)
+            pairs.append(LabelledImage(name, image, labels, mpp))
+    if not pairs and not exclude:
+        raise RisklandError(f"{root}: no real pairs found (expected potsdam/, vaihingen/, loveda/ with img_dir/ and ann_dir/)")
+    return pairs
+
+
+# (images folder, masks folder) as each dataset ships them; "images/ + masks/" fits any encoding.
+LAYOUTS: dict[str, tuple[str, str]] = {
+    "sdd": ("original_images", "label_images_semantic"),
+    "udd5": ("src", "gt"),
+    "udd6": ("src", "gt"),
+    "uavid": ("Images", "Labels"),
+    "aeroscapes": ("JPEGImages", "SegmentationClass"),
+    "floodnet": ("org-img", "label-img"),
+}
+_MASK_SUFFIXES = ("", "_lab", "_label", "_mask", "_gt")
+
+
+def _folder_pairs(root: Path, encoding: str) -> list[tuple[Path, Path]]:
+    names = [("images", "masks")] + ([LAYOUTS[encoding]] if encoding in LAYOUTS else [])
+    found = []
+    for base in [root, *sorted(p for p in root.rglob("*") if p.is_dir())]:
+        for images, masks in names:
+            if (base / images).is_dir() and (base / masks).is_dir():
+                found.append((base / images, base / masks))
+    return found
+
+
+def load_image_mask_folder(root: str | Path, encoding: str, metres_per_pixel: float) -> list[LabelledImage]:
+    """A user dataset in `images/ + masks/`, or in its own layout (Semantic Drone Dataset, UDD,
+    UAVid, AeroScapes, FloodNet: `LAYOUTS`), anywhere under `root`. Masks are matched by stem,
+    allowing a suffix such as FloodNet's `_lab`, and read in one of the known encodings."""
+    root = Path(root)
+    if encoding not in ENCODINGS:
+        raise RisklandError(f"{root}: unknown encoding {encoding!r} (known: {', '.join(ENCODINGS)})")
+    folders = _folder_pairs(root, encoding)
+    if not folders:
+        expected = " or ".join(f"{a}/ + {b}/" for a, b in [("images", "masks")] + ([LAYOUTS[encoding]] if encoding in LAYOUTS else []))
+        raise RisklandError(f"{root}: expected {expected}")
+    pairs = []
+    for images, masks in folders:
+        by_stem = {p.stem: p for p in masks.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES}
+        for image_path in sorted(p for p in images.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES):
+            mask = next((by_stem[image_path.stem + s] for s in _MASK_SUFFIXES if image_path.stem + s in by_stem), None)
+            if mask is None:
+                raise RisklandError(f"{image_path}: no mask named {image_path.stem}.* in {masks}")
+            image, labels = _read_pair(image_path, mask, ENCODINGS[encoding].to_internal)
+            pairs.append(LabelledImage(f"{root.name}/{image_path.stem}", image, labels, metres_per_pixel))
+    if not pairs:
+        raise RisklandError(f"{root}: no images")
+    return pairs
+
+
+@dataclass(frozen=True)
+class SampleSpec:
+    input_hw: tuple[int, int] = (192, 320)
+    gsd_m: tuple[float, float] = (0.02, 0.16)  # the ground scale of samples: about 3 to 60 m up
+    hfov_deg: float = 82.1
+
+
+def _gsd_sample(rng: np.random.Generator, spec: SampleSpec) -> float:
+    lo, hi = spec.gsd_m
+    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))  # as many low views as high
+
+
+def real_sample(pair: LabelledImage, spec: SampleSpec, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A rotated crop of a real image at a random ground scale."""
+    h, w = spec.input_hw
+    zoom = pair.metres_per_pixel / _gsd_sample(rng, spec)  # output px per source px
+    angle = rng.uniform(-180.0, 180.0)
+    ih, iw = pair.labels.shape
+    centre = (rng.uniform(0, iw), rng.uniform(0, ih))
+    m = cv2.getRotationMatrix2D(centre, angle, zoom)
+    m[:, 2] += (w / 2 - centre[0], h / 2 - centre[1])
+    image = cv2.warpAffine(pair.image, m, (w, h), flags=cv2.INTER_AREA if zoom < 1 else cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+    labels = cv2.warpAffine(pair.labels, m, (w, h), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT_101)
+    return image, labels
+
+
+@dataclass
+class SyntheticViews:
+    """Random camera views of a pool of synthetic scenes, made as they are first needed."""
+
+    spec: SampleSpec
+    pool_size: int = 8
+    seed: int = 0
+    _scenes: list = field(default_factory=list)
+
+    def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        h, w = self.spec.input_hw
+        index = int(rng.integers(self.pool_size))
+        while len(self._scenes) <= index:
+            k = len(self._scenes)
+            scene_rng = np.random.default_rng(self.seed * 1000 + k)
+            mpp = float(scene_rng.uniform(0.04, 0.1))
+            spec = SyntheticSpec(size_px=1536, metres_per_pixel=mpp, pedestrians=120, moving_cars=30, bikes=15, duration_s=60.0)
+            self._scenes.append(generate_scene(self.seed * 1000 + k, spec))
+        scene = self._scenes[index]
+        camera = CameraModel(w, h, self.spec.hfov_deg)
+        altitude = _gsd_sample(rng, self.spec) * camera.fx
+        half = [e / 2 - 10 for e in scene.extent_m]
+        tilt = math.radians(8)
+        pose = Pose(rng.uniform(-half[0], half[0]), rng.uniform(-half[1], half[1]), -altitude, rng.uniform(-tilt, tilt), rng.uniform(-tilt, tilt), rng.uniform(-math.pi, math.pi))
+        view = SceneCamera(scene, camera).render(pose, float(rng.uniform(0, 60)))
+        labels = view.labels.copy()
+        labels[labels == NO_GROUND] = IGNORE
+        return view.image, labels
+
+
+def augment(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Light, colour, blur, sensor noise and JPEG: the ways a drone's frames differ."""
+    out = image.astype(np.float32)
+    out = out * rng.uniform(0.7, 1.3) + rng.uniform(-20, 20)  # exposure
+    grey = out.mean(axis=2, keepdims=True)
+    out = grey + (out - grey) * rng.uniform(0.5, 1.5)  # saturation
+    out *= rng.uniform(0.88, 1.12, 3).astype(np.float32)  # white balance
+    if rng.random() < 0.3:
+        out += rng.normal(0, rng.uniform(2, 10), out.shape).astype(np.float32)
+    out = np.clip(out, 0, 255).astype(np.uint8)
+    if rng.random() < 0.3:
+        out = cv2.GaussianBlur(out, (0, 0), rng.uniform(0.5, 1.5))
+    if rng.random() < 0.4:
+        ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(30, 90))])
+        out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+    return out
+
+
+def samples(
+    real: list[LabelledImage], synthetic: SyntheticViews | None, spec: SampleSpec, seed: int, real_share: float = 0.5
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """An endless, seeded stream of augmented samples, `real_share` of them from real images."""
+    rng = np.random.default_rng(seed)
+    if not real and synthetic is None:
+        raise RisklandError("no training data: give real pairs, a dataset, or the synthetic generator")
+    while True:
+        if real and (synthetic is None or rng.random() < real_share):
+            image, labels = real_sample(real[int(rng.integers(len(real)))], spec, rng)
+        else:
+            image, labels = synthetic.sample(rng)  # type: ignore[union-attr]
+        if rng.random() < 0.5:
+            image, labels = image[:, ::-1], labels[:, ::-1]
+        yield augment(np.ascontiguousarray(image), rng), np.ascontiguousarray(labels)

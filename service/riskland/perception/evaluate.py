@@ -1,0 +1,70 @@
+"""Scores of a segmenter on labelled images: what landing depends on, not only mIoU.
+
+High-risk IoU compares pixels at risk ≥ γ_r, prediction against truth. Because calling
+everything dangerous scores well on it, the share of safe ground (classes the table rates at most 2,
+and below γ_r) flagged high is reported beside it, with vehicle recall.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from riskland.perception.classes import Cls
+from riskland.perception.data import LabelledImage
+from riskland.perception.mappings import IGNORE
+
+_EVAL_GSD_M = 0.08  # about 30 m up with the default camera and input
+
+
+@dataclass(frozen=True)
+class Scores:
+    class_iou: dict[str, float]
+    miou: float
+    high_risk_iou: float
+    vehicle_recall: float | None
+    safe_flagged_high: float
+    pixels: int
+
+
+def _windows(pair: LabelledImage, input_hw: tuple[int, int]) -> list[tuple[slice, slice]]:
+    """Tiles of the camera's aspect whose ground scale, once resized to the input, is about
+    30 m up (or the image's own, when it is coarser)."""
+    h, w = pair.labels.shape
+    ww = min(w, int(round(input_hw[1] * max(_EVAL_GSD_M, pair.metres_per_pixel) / pair.metres_per_pixel)))
+    wh = min(h, int(round(ww * input_hw[0] / input_hw[1])))
+    tiles = []
+    for y in range(0, max(h - wh, 0) + 1, max(wh // 2, 1)):
+        for x in range(0, max(w - ww, 0) + 1, max(ww // 2, 1)):
+            tiles.append((slice(y, y + wh), slice(x, x + ww)))
+    return tiles
+
+
+def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_level: int = 3) -> Scores:
+    n = len(Cls)
+    confusion = np.zeros((n, n), np.int64)
+    for pair in pairs:
+        for rows, cols in _windows(pair, segmenter.meta.input_hw):
+            truth = pair.labels[rows, cols]
+            pred = segmenter.classes(np.ascontiguousarray(pair.image[rows, cols]))
+            keep = truth != IGNORE
+            confusion += np.bincount(truth[keep].astype(np.int64) * n + pred[keep], minlength=n * n).reshape(n, n)
+    tp = np.diag(confusion).astype(float)
+    union = confusion.sum(0) + confusion.sum(1) - tp
+    present = confusion.sum(1) > 0
+    iou = {Cls(i).name.lower(): float(tp[i] / union[i]) for i in range(n) if present[i]}
+    level = risk_lut[:n].astype(int)
+    high = level >= high_level
+    both = confusion[np.ix_(high, high)].sum()
+    either = confusion[high, :].sum() + confusion[:, high].sum() - both
+    safe = level <= min(2, high_level - 1)
+    vehicles = confusion[int(Cls.VEHICLE)].sum()
+    return Scores(
+        class_iou=iou,
+        miou=float(np.mean(list(iou.values()))) if iou else 0.0,
+        high_risk_iou=float(both / either) if either else 1.0,
+        vehicle_recall=float(tp[int(Cls.VEHICLE)] / vehicles) if vehicles else None,
+        safe_flagged_high=float(confusion[np.ix_(safe, high)].sum() / max(confusion[safe].sum(), 1)),
+        pixels=int(confusion.sum()),
+    )

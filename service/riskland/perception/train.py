@@ -1,0 +1,112 @@
+"""Training the U-Net: seeded, checkpointed, resumable, with a progress bar.
+
+The real training runs outside CI (its exact command is in models/MODEL_CARD.md); CI runs a few
+steps of it as a smoke test that must lower the loss.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
+
+from riskland.perception.classes import Cls
+from riskland.perception.data import LabelledImage, SampleSpec, SyntheticViews, samples
+from riskland.perception.mappings import IGNORE
+from riskland.perception.segmenter import ModelMeta, save_checkpoint
+from riskland.perception.unet import UNet
+
+# Rare and critical classes weigh more: missing a person costs more than missing a lawn.
+_CLASS_WEIGHT = {Cls.VEHICLE: 3.0, Cls.PERSON: 4.0, Cls.BIKE: 4.0, Cls.OBSTACLE: 2.0}
+
+
+def class_weights() -> torch.Tensor:
+    weights = torch.ones(len(Cls))
+    for cls, w in _CLASS_WEIGHT.items():
+        weights[int(cls)] = w
+    return weights
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    steps: int = 3000
+    batch: int = 12
+    lr: float = 3e-3
+    weight_decay: float = 1e-4
+    input_hw: tuple[int, int] = (192, 320)
+    widths: tuple[int, ...] = (16, 32, 64, 128)
+    real_share: float = 0.5
+    seed: int = 0
+    threads: int = 2
+    checkpoint_every: int = 200
+
+
+def to_tensors(pairs: list[tuple[np.ndarray, np.ndarray]], meta: ModelMeta) -> tuple[torch.Tensor, torch.Tensor]:
+    """Normalised NCHW RGB input and int64 targets from (BGR image, labels) pairs."""
+    images, labels = zip(*pairs)
+    x = np.stack(images).astype(np.float32)[..., ::-1] / 255.0  # BGR -> RGB
+    x = (x - np.array(meta.mean_rgb, np.float32)) / np.array(meta.std_rgb, np.float32)
+    return torch.from_numpy(np.ascontiguousarray(x.transpose(0, 3, 1, 2))), torch.from_numpy(np.stack(labels).astype(np.int64))
+
+
+def train(
+    config: TrainConfig,
+    out_dir: str | Path,
+    real: list[LabelledImage],
+    synthetic: bool = True,
+    resume: bool = False,
+    progress: bool = True,
+    trained_on: str = "",
+) -> list[float]:
+    """Train and write `out_dir/checkpoint.pt` (resumable) and `out_dir/model.pt` (weights and
+    metadata only). Returns the loss of every step run."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(config.threads)
+    torch.manual_seed(config.seed)
+    random.seed(config.seed)
+    meta = ModelMeta(input_hw=config.input_hw, widths=config.widths, trained_on=trained_on)
+    model = UNet(len(Cls), config.widths)
+    optimiser = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    warmup = max(1, config.steps // 20)
+    schedule = torch.optim.lr_scheduler.LambdaLR(
+        optimiser, lambda k: min(1.0, (k + 1) / warmup) * 0.5 * (1.0 + math.cos(math.pi * min(k, config.steps) / config.steps))
+    )
+    start, losses = 0, []
+    checkpoint_path = out / "checkpoint.pt"
+    if resume and checkpoint_path.is_file():
+        state = torch.load(str(checkpoint_path), map_location="cpu", weights_only=False)
+        model.load_state_dict(state["state_dict"])
+        optimiser.load_state_dict(state["optimiser"])
+        schedule.load_state_dict(state["schedule"])
+        start, losses = state["step"], state["losses"]
+        torch.set_rng_state(state["torch_rng"])
+    weights = class_weights()
+    spec = SampleSpec(input_hw=config.input_hw)
+    # The data stream is re-seeded from the step, so a resumed run sees fresh samples.
+    stream = samples(real, SyntheticViews(spec, seed=config.seed) if synthetic else None, spec, config.seed * 100003 + start, config.real_share)
+    model.train()
+    bar = tqdm(range(start, config.steps), desc="training", unit="step", initial=start, total=config.steps, disable=not progress)
+    for step in bar:
+        x, y = to_tensors([next(stream) for _ in range(config.batch)], meta)
+        loss = F.cross_entropy(model(x), y, weight=weights, ignore_index=IGNORE)
+        optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        optimiser.step()
+        schedule.step()
+        losses.append(loss.item())
+        bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")
+        if (step + 1) % config.checkpoint_every == 0 or step + 1 == config.steps:
+            save_checkpoint(checkpoint_path, model, meta, {
+                "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(), "step": step + 1,
+                "losses": losses, "torch_rng": torch.get_rng_state(), "train_config": repr(config),
+            })
+    model.eval()
+    save_checkpoint(out / "model.pt", model, replace(meta))
+    return losses

@@ -1,0 +1,113 @@
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from riskland.cli import main
+from riskland.perception.classes import Cls
+from riskland.perception.segmenter import ModelError, ModelMeta, NetworkSegmenter, export_torchscript, load_model, save_checkpoint
+from riskland.perception.tiling import segment_at_scale
+from riskland.perception.unet import UNet
+
+META = ModelMeta(input_hw=(64, 96), widths=(8, 16, 32, 64))
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    torch.manual_seed(0)
+    model = UNet(len(Cls), META.widths).eval()
+    for p in model.parameters():  # a random net, with a spread of classes in its argmax
+        p.data.normal_(0, 0.5)
+    path = tmp_path_factory.mktemp("model") / "m.pt"
+    save_checkpoint(path, model, META)
+    return path
+
+
+def _images(n: int = 3) -> list[np.ndarray]:
+    rng = np.random.default_rng(1)
+    return [rng.integers(0, 255, (120, 200, 3), dtype=np.uint8) for _ in range(n)]
+
+
+def test_the_unet_gives_logits_for_every_class_at_the_input_size() -> None:
+    model = UNet(len(Cls), (8, 16, 32, 64))
+    assert model(torch.zeros(2, 3, 64, 96)).shape == (2, len(Cls), 64, 96)
+    assert 1e5 < sum(p.numel() for p in UNet(len(Cls)).parameters()) < 3e6  # companion-computer sized
+
+
+def test_a_checkpoint_loads_back_the_same_network(model_file: Path) -> None:
+    model, meta = load_model(model_file)
+    assert meta == META
+    eager = NetworkSegmenter(model_file, trace=False)
+    traced = NetworkSegmenter(model_file, trace=True)
+    for image in _images():
+        ids = eager.classes(image)
+        assert ids.shape == image.shape[:2] and ids.dtype == np.uint8 and ids.max() < len(Cls)
+        assert (traced.classes(image) == ids).mean() > 0.999
+        assert set(np.unique(eager.risk_image(image)).tolist()) <= {0, 1, 2, 3, 4}
+
+
+def test_torchscript_export_agrees_with_the_eager_model(model_file: Path, tmp_path: Path) -> None:
+    assert main(["export", str(model_file), "--torchscript", str(tmp_path / "m.ts")]) == 0
+    exported = NetworkSegmenter(tmp_path / "m.ts")
+    assert exported.meta == META
+    eager = NetworkSegmenter(model_file, trace=False)
+    for image in _images():
+        assert (exported.classes(image) == eager.classes(image)).mean() > 0.999
+
+
+def test_a_model_for_another_class_set_is_refused(tmp_path: Path) -> None:
+    meta = dataclasses.replace(META, classes=("ground", "sky"))
+    save_checkpoint(tmp_path / "other.pt", UNet(2, META.widths), meta)
+    with pytest.raises(ModelError, match="trained for classes"):
+        load_model(tmp_path / "other.pt")
+    traced = UNet(len(Cls), META.widths).eval()
+    export_torchscript(traced, meta, tmp_path / "other.ts")
+    with pytest.raises(ModelError, match="trained for classes"):
+        NetworkSegmenter(tmp_path / "other.ts")
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [(b"\x00garbage" * 100, "not a readable model file"), (None, "no such model file"), ({"weights": 1}, "not a riskland model")],
+)
+def test_missing_corrupt_or_foreign_files_are_clear_errors(tmp_path: Path, content, message: str) -> None:
+    path = tmp_path / "bad.pt"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif isinstance(content, dict):
+        torch.save(content, str(path))
+    with pytest.raises(ModelError, match=message) as err:
+        load_model(path)
+    assert "bad.pt" in str(err.value)
+
+
+def test_weights_that_do_not_fit_the_metadata_are_refused(tmp_path: Path) -> None:
+    save_checkpoint(tmp_path / "m.pt", UNet(len(Cls), META.widths), dataclasses.replace(META, widths=(16, 32, 64, 128)))
+    with pytest.raises(ModelError, match="do not fit"):
+        load_model(tmp_path / "m.pt")
+
+
+def test_scale_aware_tiling_covers_the_whole_image(model_file: Path) -> None:
+    segmenter = NetworkSegmenter(model_file)
+    image = _images(1)[0]
+    ids = segment_at_scale(segmenter, image, metres_per_pixel=0.04, gsd_m=0.02)  # 2x up: several tiles
+    assert ids.shape == image.shape[:2]
+    assert len(np.unique(ids)) > 1
+
+
+def test_segment_cli_writes_mask_risk_and_overlay(model_file: Path, tmp_path: Path, capsys) -> None:
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "in.png"), _images(1)[0])
+    args = ["segment", str(tmp_path / "in.png"), "--model", str(model_file), "--metres-per-pixel", "0.05"]
+    args += ["--out", str(tmp_path / "mask.png"), "--risk", str(tmp_path / "risk.png"), "--overlay", str(tmp_path / "ov.png")]
+    assert main(args) == 0
+    mask = cv2.imread(str(tmp_path / "mask.png"), cv2.IMREAD_UNCHANGED)
+    risk = cv2.imread(str(tmp_path / "risk.png"), cv2.IMREAD_UNCHANGED)
+    assert mask.shape == risk.shape == (120, 200) and risk.max() <= 4
+    assert cv2.imread(str(tmp_path / "ov.png")).shape == (120, 200, 3)
+    assert main(["segment", "--list-classes"]) == 0
+    assert "9  person" in capsys.readouterr().out
+    assert main(["segment", str(tmp_path / "nowhere.png"), "--model", str(model_file)]) == 2

@@ -1,0 +1,143 @@
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from riskland.perception.classes import Cls, load_risk_table, risk_lut
+from riskland.perception.data import LabelledImage, SampleSpec, load_image_mask_folder, load_real_pairs, real_sample, samples
+from riskland.perception.evaluate import evaluate
+from riskland.perception.mappings import IGNORE
+from riskland.perception.segmenter import ModelMeta, load_model
+from riskland.perception.train import TrainConfig, class_weights, to_tensors, train
+from riskland.errors import RisklandError
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real_pairs"
+needs_real = pytest.mark.skipif(not REAL.is_dir(), reason="../shared/data/real_pairs is not beside this checkout")
+TINY = TrainConfig(steps=10, batch=4, lr=3e-3, input_hw=(64, 96), widths=(8, 16, 32, 64), checkpoint_every=5)
+
+
+def _held_out_loss(model, real) -> float:
+    import torch
+    from torch.nn import functional as F
+
+    spec = SampleSpec(input_hw=TINY.input_hw)
+    stream = samples(real, None, spec, seed=999)
+    x, y = to_tensors([next(stream) for _ in range(16)], ModelMeta(input_hw=TINY.input_hw, widths=TINY.widths))
+    # Batch statistics: after ten steps the running ones have not caught up, in either model.
+    probe = copy.deepcopy(model).train()
+    with torch.no_grad():
+        return float(F.cross_entropy(probe(x), y, weight=class_weights(), ignore_index=IGNORE))
+
+
+@needs_real
+def test_a_few_training_steps_lower_the_loss_and_can_resume(tmp_path: Path) -> None:
+    import torch
+
+    from riskland.perception.unet import UNet
+
+    real = load_real_pairs(REAL, exclude=("loveda",))
+    torch.manual_seed(TINY.seed)
+    before = _held_out_loss(UNet(len(Cls), TINY.widths), real)  # the weights training starts from
+    losses = train(TINY, tmp_path, real, synthetic=False, progress=False)
+    assert len(losses) == 10
+    model, meta = load_model(tmp_path / "model.pt")
+    assert _held_out_loss(model, real) < before
+    assert meta.input_hw == (64, 96) and meta.widths == (8, 16, 32, 64)
+    resumed = train(TrainConfig(**{**TINY.__dict__, "steps": 12}), tmp_path, real, synthetic=False, resume=True, progress=False)
+    assert len(resumed) == 12 and resumed[:10] == losses  # went on from step 10
+
+
+@needs_real
+def test_real_pairs_are_mapped_into_the_class_set() -> None:
+    pairs = {p.name.split("/")[0]: p for p in load_real_pairs(REAL)}
+    assert set(pairs) == {"potsdam", "vaihingen", "loveda"}
+    assert (pairs["vaihingen"].image[..., 0] == pairs["vaihingen"].image[..., 2]).all()  # false colour made grey
+    valid = {int(c) for c in Cls} | {IGNORE}
+    for pair in pairs.values():
+        assert set(np.unique(pair.labels).tolist()) <= valid
+    assert (pairs["potsdam"].labels == Cls.VEHICLE).any()
+
+
+@pytest.mark.parametrize("gsd", [0.04, 0.08, 0.16])
+def test_a_real_sample_is_cut_at_the_ground_scale_asked_for(gsd: float) -> None:
+    """Roofs 1.6 m square at 5 cm/px are (1.6 / gsd)² pixels in a sample, whatever the turn."""
+    import cv2
+
+    labels = np.zeros((1200, 1200), np.uint8)
+    for y in range(20, 1180, 80):
+        for x in range(20, 1180, 80):
+            cv2.rectangle(labels, (x, y), (x + 31, y + 31), int(Cls.BUILDING), -1)  # 32 px = 1.6 m
+    pair = LabelledImage("roofs", np.zeros((1200, 1200, 3), np.uint8), labels, 0.05)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        image, out = real_sample(pair, SampleSpec(input_hw=(96, 160), gsd_m=(gsd, gsd)), rng)
+        assert image.shape == (96, 160, 3) and out.shape == (96, 160)
+        _, _, stats, _ = cv2.connectedComponentsWithStats((out == Cls.BUILDING).astype(np.uint8))
+        assert stats[1:, cv2.CC_STAT_AREA].max() == pytest.approx((1.6 / gsd) ** 2, rel=0.2)
+
+
+def test_an_images_and_masks_folder_loads_with_its_encoding(tmp_path: Path) -> None:
+    import cv2
+
+    (tmp_path / "images").mkdir()
+    (tmp_path / "masks").mkdir()
+    cv2.imwrite(str(tmp_path / "images" / "a.jpg"), np.zeros((8, 8, 3), np.uint8))
+    cv2.imwrite(str(tmp_path / "masks" / "a.png"), np.full((8, 8), 3, np.uint8))  # SDD grass
+    [pair] = load_image_mask_folder(tmp_path, "sdd", 0.02)
+    assert (pair.labels == Cls.GRASS).all()
+    with pytest.raises(RisklandError, match="unknown encoding"):
+        load_image_mask_folder(tmp_path, "mystery", 0.02)
+    cv2.imwrite(str(tmp_path / "images" / "b.jpg"), np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(RisklandError, match="no mask named b"):
+        load_image_mask_folder(tmp_path, "sdd", 0.02)
+
+
+def test_datasets_load_in_their_own_layouts(tmp_path: Path) -> None:
+    import cv2
+
+    flood = tmp_path / "FloodNet" / "train"
+    (flood / "org-img").mkdir(parents=True)
+    (flood / "label-img").mkdir()
+    cv2.imwrite(str(flood / "org-img" / "6651.jpg"), np.zeros((8, 8, 3), np.uint8))
+    cv2.imwrite(str(flood / "label-img" / "6651_lab.png"), np.full((8, 8), 7, np.uint8))  # FloodNet vehicle
+    [pair] = load_image_mask_folder(tmp_path / "FloodNet", "floodnet", 0.015)
+    assert (pair.labels == Cls.VEHICLE).all()
+    uavid = tmp_path / "uavid" / "seq1"
+    (uavid / "Images").mkdir(parents=True)
+    (uavid / "Labels").mkdir()
+    cv2.imwrite(str(uavid / "Images" / "000000.png"), np.zeros((8, 8, 3), np.uint8))
+    mask = np.zeros((8, 8, 3), np.uint8)
+    mask[:] = (0, 64, 64)  # BGR of UAVid's human (64, 64, 0)
+    cv2.imwrite(str(uavid / "Labels" / "000000.png"), mask)
+    [pair] = load_image_mask_folder(tmp_path / "uavid", "uavid", 0.05)
+    assert (pair.labels == Cls.PERSON).all()
+    with pytest.raises(RisklandError, match="expected images/ \\+ masks/ or JPEGImages/ \\+ SegmentationClass/"):
+        load_image_mask_folder(tmp_path / "uavid", "aeroscapes", 0.05)
+
+
+class _Echo:
+    """A segmenter that reads the class ids written into the image: a perfect one."""
+
+    meta = ModelMeta(input_hw=(64, 96))
+
+    def __init__(self, answer=None) -> None:
+        self.answer = answer
+
+    def classes(self, image):
+        return image[..., 0].copy() if self.answer is None else np.full(image.shape[:2], self.answer, np.uint8)
+
+
+def test_scores_are_perfect_for_a_perfect_segmenter_and_flag_the_alarmist() -> None:
+    labels = np.full((200, 300), int(Cls.GRASS), np.uint8)
+    labels[50:100, 50:120] = Cls.VEHICLE
+    labels[150:, :] = Cls.BUILDING
+    labels[0:10, :] = IGNORE
+    pair = LabelledImage("truth", np.repeat(labels[..., None], 3, axis=2), labels, 0.08)
+    lut = risk_lut(load_risk_table())
+    perfect = evaluate(_Echo(), [pair], lut)
+    assert perfect.high_risk_iou == 1.0 and perfect.vehicle_recall == 1.0 and perfect.safe_flagged_high == 0.0
+    assert perfect.miou == 1.0 and set(perfect.class_iou) == {"grass", "vehicle", "building"}
+    alarmist = evaluate(_Echo(int(Cls.BUILDING)), [pair], lut)
+    assert alarmist.safe_flagged_high == 1.0 and alarmist.vehicle_recall == 0.0
+    assert 0.2 < alarmist.high_risk_iou < 0.4  # the high-risk share of the ground: not zero, which is why safe ground is scored too
