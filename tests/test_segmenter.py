@@ -111,3 +111,23 @@ def test_segment_cli_writes_mask_risk_and_overlay(model_file: Path, tmp_path: Pa
     assert main(["segment", "--list-classes"]) == 0
     assert "9  person" in capsys.readouterr().out
     assert main(["segment", str(tmp_path / "nowhere.png"), "--model", str(model_file)]) == 2
+
+
+def test_the_demo_flies_a_trained_network_over_a_scene_without_labels(model_file: Path, tmp_path: Path) -> None:
+    import json
+
+    import cv2
+
+    scene_dir = tmp_path / "field"
+    scene_dir.mkdir()
+    cv2.imwrite(str(scene_dir / "ground.png"), np.full((600, 600, 3), (60, 140, 70), np.uint8))
+    (scene_dir / "scene.toml").write_text('background = "ground.png"\nmetres_per_pixel = 0.1\n')
+    out = tmp_path / "demo"
+    (tmp_path / "quick.toml").write_text("[lander]\nsearch_timeout_s = 2.0\n")  # an untrained net rarely agrees with itself
+    args = ["demo", "--scene", str(scene_dir), "--model", str(model_file), "--start", "0", "0", "12", "--out", str(out), "--quiet"]
+    args += ["--config", str(tmp_path / "quick.toml")]
+    assert main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["success"] is None and summary["segmenter"].startswith("unet")
+    assert summary["frames"] > 0
+    assert main(["demo", "--scene", str(scene_dir), "--out", str(out), "--quiet"]) == 2  # no labels, no network

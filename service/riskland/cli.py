@@ -38,10 +38,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     scene = load_scene(args.scene) if args.scene else generate_scene(args.seed)
-    if scene.labels is None:
+    if scene.labels is None and not args.model:
         raise RisklandError(
-            f"scene {scene.name!r} has no labels: the demo's segmenter reads them (the oracle); "
-            "give the scene a labels image"
+            f"scene {scene.name!r} has no labels: the default segmenter reads them (the oracle); "
+            "give the scene a labels image, or a trained network with --model"
         )
     if args.static:
         scene = scene.static()
@@ -51,13 +51,23 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     half_ns, half_ew = (e / 2 for e in scene.extent_m)
     if abs(north) > half_ns or abs(east) > half_ew:
         raise RisklandError(f"--start: ({north}, {east}) is outside the scene (±{half_ns:.0f} m north, ±{half_ew:.0f} m east)")
-    segmenter = LabelSegmenter(config.perception.risk_table or None)
+    if args.model:
+        from riskland.perception.segmenter import NetworkSegmenter
+
+        segmenter = NetworkSegmenter(args.model, config.perception.risk_table or None)
+    else:
+        segmenter = LabelSegmenter(config.perception.risk_table or None)
     out = run_demo(
         scene, Pose.at(north, east, altitude), config, segmenter, Path(args.out),
         seed=args.seed, controlled=not args.baseline, progress=not args.quiet,
     )
     r = out.result.summary()
-    verdict = "landed safely" if r["success"] else ("landed on a hazard" if r["landed"] else "did not land")
+    if not r["landed"]:
+        verdict = "did not land"
+    elif r["success"] is None:
+        verdict = "landed (the scene has no labels to judge the spot by)"
+    else:
+        verdict = "landed safely" if r["success"] else "landed on a hazard"
     hazard = "beyond 20 m" if r["nearest_hazard_m"] is None else f"{r['nearest_hazard_m']} m"
     print(f"{verdict}: touchdown at {r['touchdown_xy_m']} m after {r['time_s']} s (nearest hazard {hazard}), {r['wall_s']} s wall")
     print(f"wrote {out.video}, {out.trajectory}, {out.summary}")
@@ -171,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="start north and east of the scene centre, and altitude, in metres (default 0 0 40)")
     demo.add_argument("--static", action="store_true", help="freeze the scene at t = 0")
     demo.add_argument("--baseline", action="store_true", help="fly the uncontrolled baseline (random spot) instead")
+    demo.add_argument("--model", help="segment with this trained network instead of reading the scene's labels")
     demo.add_argument("--config", help="TOML configuration (default: built-in defaults)")
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_cmd_demo)

@@ -95,8 +95,8 @@ def plot_trajectory(scene: Scene, result: LandingResult, path: Path, title: str)
     fig.colorbar(line, ax=ax, fraction=0.046, pad=0.04, label="altitude (m)")
     ax.plot(east[0], north[0], "o", color="white", markeredgecolor="black", markersize=9, label="failsafe")
     if result.touchdown_ne is not None:
-        ok = result.success
-        ax.plot(result.touchdown_ne[1], result.touchdown_ne[0], "*", color="lime" if ok else "red", markeredgecolor="black", markersize=18, label="touchdown")
+        colour = {True: "lime", False: "red", None: "white"}[result.success]
+        ax.plot(result.touchdown_ne[1], result.touchdown_ne[0], "*", color=colour, markeredgecolor="black", markersize=18, label="touchdown")
     ax.set_xlim(left, right)
     ax.set_ylim(bottom, top)
     ax.set_xlabel("east (m)")
@@ -154,7 +154,7 @@ def run_demo(
         "video_frames": video.frames,
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    verdict = "success" if result.success else "FAILED"
+    verdict = {True: "success", False: "FAILED", None: "no labels to judge by"}[result.success]
     title = f"{scene.name}: {verdict}, {result.time_s or float('nan'):.1f} s, nearest hazard {result.nearest_hazard_m if result.nearest_hazard_m is not None else float('inf'):.1f} m"
     plot_trajectory(scene, result, out_dir / "trajectory.png", title)
     return DemoOutputs(out_dir / "landing.mp4", out_dir / "trajectory.png", out_dir / "summary.json", result)

@@ -58,7 +58,7 @@ class LandingResult:
     touchdown_ne: tuple[float, float] | None
     time_s: float | None
     frames: int
-    success: bool
+    success: bool | None  # None: the scene has no labels to judge by
     nearest_hazard_m: float | None
     final_state: str
     wall_s: float
@@ -128,8 +128,8 @@ def fly_landing(
         vehicle.step(decision.setpoint, dt)
 
     touchdown = (vehicle.pose.north_m, vehicle.pose.east_m) if vehicle.landed else None
-    success, nearest = False, None
-    if touchdown is not None:
+    success, nearest = (False, None) if scene.labels is not None else (None, None)
+    if touchdown is not None and scene.labels is not None:
         truth = touchdown_truth(scene, touchdown_t or 0.0, touchdown, risk_lut(load_risk_table(config.perception.risk_table or None)), config.risk.high_level)
         success, nearest = truth.success, truth.nearest_hazard_m
     return LandingResult(
