@@ -137,7 +137,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
             real += load_image_mask_folder(folder, encoding, float(mpp))
         except ValueError:
             raise RisklandError(f"--dataset: expected FOLDER:ENCODING:METRES_PER_PIXEL, got {spec!r}") from None
-    config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads)
+    if not 0.0 <= args.real_share <= 1.0:
+        raise RisklandError(f"--real-share: must be within 0..1, got {args.real_share}")
+    config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads, real_share=args.real_share)
     names = sorted({p.name.split("/")[0] for p in real})
     trained_on = " + ".join((["synthetic"] if not args.no_synthetic else []) + names)
     losses = train(config, args.out, real, synthetic=not args.no_synthetic, resume=args.resume, trained_on=trained_on)
@@ -213,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--hold-out", action="append", default=[], metavar="NAME", help="leave a real pair out (e.g. vaihingen); repeatable")
     train.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP", help="images/ + masks/ dataset; repeatable")
     train.add_argument("--no-synthetic", action="store_true", help="do not train on the synthetic generator")
+    train.add_argument("--real-share", type=float, default=0.5, help="share of samples from real images (default 0.5)")
     train.add_argument("--resume", action="store_true", help="go on from OUT/checkpoint.pt")
     train.set_defaults(func=_cmd_train)
 

@@ -171,7 +171,7 @@ class SyntheticViews:
 
 
 def augment(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Light, colour, blur, sensor noise and JPEG: the ways a drone's frames differ."""
+    """Light, colour (now and then none), blur, sensor noise and JPEG: the ways a drone's frames differ."""
     out = image.astype(np.float32)
     out = out * rng.uniform(0.7, 1.3) + rng.uniform(-20, 20)  # exposure
     grey = out.mean(axis=2, keepdims=True)
@@ -180,6 +180,8 @@ def augment(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     if rng.random() < 0.3:
         out += rng.normal(0, rng.uniform(2, 10), out.shape).astype(np.float32)
     out = np.clip(out, 0, 255).astype(np.uint8)
+    if rng.random() < 0.15:  # grey and false-colour cameras exist; brightness carries over
+        out = cv2.cvtColor(cv2.cvtColor(out, cv2.COLOR_BGR2GRAY), cv2.COLOR_GRAY2BGR)
     if rng.random() < 0.3:
         out = cv2.GaussianBlur(out, (0, 0), rng.uniform(0.5, 1.5))
     if rng.random() < 0.4:
