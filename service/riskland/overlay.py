@@ -15,6 +15,7 @@ import numpy as np
 from riskland.control.lander import LanderDecision
 from riskland.geometry import CameraModel, Pose
 from riskland.risk.memory import MAX_LEVEL
+from riskland.risk.stabilizer import tau_px
 
 # BGR per risk level 0..4: green, yellow-green, yellow, orange, red.
 RISK_BGR = np.array([(60, 180, 60), (40, 210, 170), (0, 220, 255), (0, 140, 255), (30, 30, 230)], np.uint8)
@@ -52,9 +53,9 @@ def draw_decision(
     scale = max(1, camera.width_px // 320)
     assessment = decision.frame
     if nadir is not None:
-        tau_px = tau_m / camera.gsd_m(max(pose.altitude_m, 0.1))
-        if tau_px < 4 * camera.width_px:
-            cv2.circle(frame, nadir, int(round(tau_px)), YELLOW, scale, cv2.LINE_AA)
+        radius = tau_px(camera, tau_m, max(pose.altitude_m, 0.1))
+        if radius < 4 * camera.width_px:
+            cv2.circle(frame, nadir, int(round(radius)), YELLOW, scale, cv2.LINE_AA)
         cv2.drawMarker(frame, nadir, RED, cv2.MARKER_CROSS, 14 * scale, 2 * scale)
     if assessment is not None and assessment.spot is not None:
         for alt in assessment.alternatives:

@@ -10,6 +10,7 @@ from riskland.control.lander import Command, Event, LanderDecision, LanderInput,
 from riskland.control.pid import AltitudeController, DescentLaw, HorizontalController
 from riskland.control.setpoint import Setpoint
 from riskland.geometry import CameraModel
+from riskland.telemetry import FlightMode
 
 
 class UncontrolledLander:
@@ -39,7 +40,7 @@ class UncontrolledLander:
         if self.state is State.STANDBY and inp.failsafe and tel is not None:
             self._pick_spot(inp)
             self.state, event, command = State.TAKEOVER, Event.FAILSAFE, Command.START_OFFBOARD
-        elif self.state is State.TAKEOVER and tel is not None and tel.mode.value == "offboard":
+        elif self.state is State.TAKEOVER and tel is not None and tel.mode is FlightMode.OFFBOARD:
             self.state, event = State.DESCEND, Event.OFFBOARD_CONFIRMED
         elif self.state is State.DESCEND and tel is not None and tel.altitude_m <= self.config.lander.final_altitude_m:
             self.state, event, command = State.TOUCHDOWN, Event.FINAL_ALTITUDE, Command.LAND

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -27,6 +28,16 @@ scene, a masked pixel) in risk images given to it: such pixels leave the map as 
 # risk level -> stored cell (level + 1); UNKNOWN -> 0, which the max leaves alone.
 _ENCODE = np.zeros(256, np.uint8)
 _ENCODE[: MAX_LEVEL + 1] = np.arange(1, MAX_LEVEL + 2)
+
+
+@lru_cache(maxsize=8)
+def _decode(unknown_as: int) -> np.ndarray:
+    """Stored cell -> risk level, never-seen cells reading `unknown_as`."""
+    lut = np.full(256, UNKNOWN, np.uint8)
+    lut[0] = unknown_as
+    lut[1 : MAX_LEVEL + 2] = np.arange(MAX_LEVEL + 1)
+    lut.flags.writeable = False
+    return lut
 
 
 @dataclass(frozen=True)
@@ -155,7 +166,4 @@ class RiskMemory:
 
     def local_view(self, camera: CameraModel, pose: Pose, unknown_as: int = UNKNOWN) -> np.ndarray:
         """R_local: remembered levels in the view; never-seen ground reads `unknown_as`."""
-        lut = np.full(256, UNKNOWN, np.uint8)
-        lut[0] = unknown_as
-        lut[1 : MAX_LEVEL + 2] = np.arange(MAX_LEVEL + 1)
-        return cv2.LUT(self.encoded_view(camera, pose), lut)
+        return cv2.LUT(self.encoded_view(camera, pose), _decode(unknown_as))
