@@ -23,7 +23,7 @@ def test_the_lookup_maps_no_ground_to_unknown() -> None:
 
 
 def test_a_user_table_overrides_the_levels(tmp_path: Path) -> None:
-    text = Path(load_risk_table.__code__.co_filename).with_name("risk_table.toml").read_text().replace("paved = 3", "paved = 1")
+    text = Path(load_risk_table.__code__.co_filename).with_name("risk_table.toml").read_text().replace("paved = 2", "paved = 1")
     (tmp_path / "mine.toml").write_text(text)
     assert load_risk_table(tmp_path / "mine.toml")[Cls.PAVED] == 1
 

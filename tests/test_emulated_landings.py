@@ -80,15 +80,23 @@ def test_dynamic_controlled_lands_safely_at_least_18_of_20(dynamic_runs) -> None
     assert sum(n > 0 for n in people_seen) > 50  # people were in view: the test is not a static one
 
 
-def test_the_uncontrolled_baseline_succeeds_clearly_less_often(static_runs, dynamic_runs, capsys) -> None:
+def _on_safest_ground(results: list[LandingResult]) -> int:
+    return sum(r.touchdown_level == 0 for r in results)
+
+
+def test_the_uncontrolled_baseline_lands_on_riskier_ground(static_runs, dynamic_runs, capsys) -> None:
+    """Roads and plazas are medium risk (level 2), not hazards, so a random spot often "succeeds"
+    too; what the controller adds is choosing the safest ground (level 0) and keeping clear."""
     sc, su = static_runs
     dc, du, _ = dynamic_runs
     _check(su)
     _check(du)
     with capsys.disabled():
         print(f"\nsuccess of {STARTS}: SC {_rate(sc)}  SU {_rate(su)}  DC {_rate(dc)}  DU {_rate(du)}")
-    assert _rate(sc) - _rate(su) >= 4
-    assert _rate(dc) - _rate(du) >= 4
+        print(f"on level-0 ground: SC {_on_safest_ground(sc)}  SU {_on_safest_ground(su)}  DC {_on_safest_ground(dc)}  DU {_on_safest_ground(du)}")
+    assert _rate(sc) > _rate(su) and _rate(dc) > _rate(du)
+    assert _on_safest_ground(sc) - _on_safest_ground(su) >= 8
+    assert _on_safest_ground(dc) - _on_safest_ground(du) >= 8
 
 
 def test_it_lands_safely_in_wind_gusts_and_sensor_noise(static_scene) -> None:

@@ -60,6 +60,7 @@ class LandingResult:
     frames: int
     success: bool | None  # None: the scene has no labels to judge by
     nearest_hazard_m: float | None
+    touchdown_level: int | None  # the true risk level under the touchdown point
     final_state: str
     wall_s: float
     steps: int
@@ -79,6 +80,7 @@ class LandingResult:
             "frames": self.frames,
             "success": self.success,
             "nearest_hazard_m": cm(self.nearest_hazard_m),
+            "touchdown_level": self.touchdown_level,
             "final_state": self.final_state,
             "wall_s": round(self.wall_s, 3),
             "steps": self.steps,
@@ -128,10 +130,10 @@ def fly_landing(
         vehicle.step(decision.setpoint, dt)
 
     touchdown = (vehicle.pose.north_m, vehicle.pose.east_m) if vehicle.landed else None
-    success, nearest = (False, None) if scene.labels is not None else (None, None)
+    success, nearest, level = (False, None, None) if scene.labels is not None else (None, None, None)
     if touchdown is not None and scene.labels is not None:
         truth = touchdown_truth(scene, touchdown_t or 0.0, touchdown, risk_lut(load_risk_table(config.perception.risk_table or None)), config.risk.high_level)
-        success, nearest = truth.success, truth.nearest_hazard_m
+        success, nearest, level = truth.success, truth.nearest_hazard_m, truth.risk_at_point
     return LandingResult(
         landed=vehicle.landed,
         touchdown_ne=touchdown,
@@ -139,6 +141,7 @@ def fly_landing(
         frames=frames,
         success=success,
         nearest_hazard_m=nearest,
+        touchdown_level=level,
         final_state=decisions[-1].state.value,
         wall_s=time.perf_counter() - wall0,
         steps=len(decisions),
