@@ -7,7 +7,7 @@ import torch
 
 from riskland.cli import main
 from riskland.perception.classes import Cls
-from riskland.perception.segmenter import ModelError, ModelMeta, NetworkSegmenter, export_torchscript, load_model, save_checkpoint
+from riskland.perception.segmenter import ModelError, ModelMeta, NetworkSegmenter, export_onnx, export_torchscript, load_model, save_checkpoint
 from riskland.perception.tiling import segment_at_scale
 from riskland.perception.unet import UNet
 
@@ -48,13 +48,21 @@ def test_a_checkpoint_loads_back_the_same_network(model_file: Path) -> None:
         assert set(np.unique(eager.risk_image(image)).tolist()) <= {0, 1, 2, 3, 4}
 
 
-def test_torchscript_export_agrees_with_the_eager_model(model_file: Path, tmp_path: Path) -> None:
-    assert main(["export", str(model_file), "--torchscript", str(tmp_path / "m.ts")]) == 0
-    exported = NetworkSegmenter(tmp_path / "m.ts")
+@pytest.mark.parametrize("suffix, flag", [(".ts", "--torchscript"), (".onnx", "--onnx")])
+def test_exports_agree_with_the_eager_model(model_file: Path, tmp_path: Path, suffix: str, flag: str) -> None:
+    out = tmp_path / f"m{suffix}"
+    assert main(["export", str(model_file), flag, str(out)]) == 0
+    exported = NetworkSegmenter(out)
     assert exported.meta == META
     eager = NetworkSegmenter(model_file, trace=False)
     for image in _images():
         assert (exported.classes(image) == eager.classes(image)).mean() > 0.999
+    blob = np.random.default_rng(2).random((3, 3, *META.input_hw), dtype=np.float32)
+    assert (exported.ids(blob) == eager.ids(blob)).mean() > 0.999  # any batch size
+
+
+def test_export_needs_a_target(model_file: Path) -> None:
+    assert main(["export", str(model_file)]) == 2
 
 
 def test_a_model_for_another_class_set_is_refused(tmp_path: Path) -> None:
@@ -62,10 +70,18 @@ def test_a_model_for_another_class_set_is_refused(tmp_path: Path) -> None:
     save_checkpoint(tmp_path / "other.pt", UNet(2, META.widths), meta)
     with pytest.raises(ModelError, match="trained for classes"):
         load_model(tmp_path / "other.pt")
-    traced = UNet(len(Cls), META.widths).eval()
-    export_torchscript(traced, meta, tmp_path / "other.ts")
-    with pytest.raises(ModelError, match="trained for classes"):
-        NetworkSegmenter(tmp_path / "other.ts")
+    net = UNet(len(Cls), META.widths).eval()
+    export_torchscript(net, meta, tmp_path / "other.ts")
+    export_onnx(net, meta, tmp_path / "other.onnx")
+    for exported in ("other.ts", "other.onnx"):
+        with pytest.raises(ModelError, match="trained for classes"):
+            NetworkSegmenter(tmp_path / exported)
+
+
+def test_a_corrupt_onnx_file_is_a_clear_error(tmp_path: Path) -> None:
+    (tmp_path / "bad.onnx").write_bytes(b"\x00garbage" * 100)
+    with pytest.raises(ModelError, match="bad.onnx: not a readable ONNX model"):
+        NetworkSegmenter(tmp_path / "bad.onnx")
 
 
 @pytest.mark.parametrize(
@@ -130,4 +146,14 @@ def test_the_demo_flies_a_trained_network_over_a_scene_without_labels(model_file
     summary = json.loads((out / "summary.json").read_text())
     assert summary["success"] is None and summary["segmenter"].startswith("unet")
     assert summary["frames"] > 0
-    assert main(["demo", "--scene", str(scene_dir), "--out", str(out), "--quiet"]) == 2  # no labels, no network
+    assert main(["demo", "--scene", str(scene_dir), "--oracle", "--out", str(out), "--quiet"]) == 2  # no labels to read
+
+
+def test_evaluate_scores_a_model_on_unseen_synthetic_views(model_file: Path, tmp_path: Path) -> None:
+    import json
+
+    assert main(["evaluate", str(model_file), "--synthetic", "1", "--json", str(tmp_path / "s.json")]) == 0
+    scores = json.loads((tmp_path / "s.json").read_text())["synthetic"]
+    assert 0.0 <= scores["high_risk_iou"] <= 1.0 and 0.0 <= scores["safe_flagged_high"] <= 1.0
+    assert scores["pixels"] > 0 and "paved" in scores["class_iou"]
+    assert main(["evaluate", str(model_file), "--synthetic", "0"]) == 2  # nothing to score

@@ -108,17 +108,15 @@ def run_segment_bench(model_path: str | None, frames: int, threads: int, progres
     import time
     from pathlib import Path
 
-    import torch
-
     from riskland.perception.classes import Cls
-    from riskland.perception.segmenter import ModelMeta, NetworkSegmenter, save_checkpoint
+    from riskland.perception.segmenter import ModelMeta, NetworkSegmenter, export_onnx
     from riskland.perception.unet import UNet
 
     with tempfile.TemporaryDirectory() as tmp:
         source = model_path
         if not model_path or not Path(model_path).is_file():
-            source = str(Path(tmp) / "random.pt")
-            save_checkpoint(source, UNet(len(Cls)).eval(), ModelMeta())
+            source = str(Path(tmp) / "random.onnx")
+            export_onnx(UNet(len(Cls)).eval(), ModelMeta(), source)
         segmenter = NetworkSegmenter(source, threads=threads)
     rng = np.random.default_rng(0)
     frame = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)
@@ -131,14 +129,13 @@ def run_segment_bench(model_path: str | None, frames: int, threads: int, progres
         times.append((time.perf_counter() - t0) * 1e3)
     h, w = segmenter.meta.input_hw
     per_batch = {}
-    with torch.inference_mode():
-        for batch in (1, 4, 8):
-            x = torch.zeros(batch, 3, h, w)
-            segmenter.model(x)
-            t0 = time.perf_counter()
-            for _ in range(5):
-                segmenter.model(x)
-            per_batch[str(batch)] = round((time.perf_counter() - t0) / 5 / batch * 1e3, 3)
+    for batch in (1, 4, 8):
+        blob = np.zeros((batch, 3, h, w), np.float32)
+        segmenter.ids(blob)
+        t0 = time.perf_counter()
+        for _ in range(5):
+            segmenter.ids(blob)
+        per_batch[str(batch)] = round((time.perf_counter() - t0) / 5 / batch * 1e3, 3)
     return {
         "weights": model_path if source == model_path else "random (no model file; same architecture)",
         "input_hw": [h, w],

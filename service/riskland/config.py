@@ -142,6 +142,9 @@ class LanderConfig:
 @dataclass(frozen=True)
 class PerceptionConfig:
     risk_table: str = param("", "Class→risk TOML (`class = level`); empty for the built-in table.")
+    segmenter: str = param("network", "`network` (the trained U-Net) or `oracle` (the scene's own labels, emulation only).", choices=("network", "oracle"))
+    model: str = param("", "Network file (.onnx, .ts or .pt); empty for the shipped models/riskland-unet.onnx.")
+    threads: int = param(2, "CPU threads for the network.", lo=1, hi=64)
 
 
 @dataclass(frozen=True)

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from riskland.perception.classes import Cls
-from riskland.perception.data import LabelledImage
+from riskland.perception.data import LabelledImage, SampleSpec, SyntheticViews
 from riskland.perception.mappings import IGNORE
 
-_EVAL_GSD_M = 0.08  # about 30 m up with the default camera and input
+_EVAL_GSD_M = 0.08  # about 15 m up with the default camera and a 320-wide input
 
 
 @dataclass(frozen=True)
@@ -28,11 +28,11 @@ class Scores:
     pixels: int
 
 
-def _windows(pair: LabelledImage, input_hw: tuple[int, int]) -> list[tuple[slice, slice]]:
-    """Tiles of the camera's aspect whose ground scale, once resized to the input, is about
-    30 m up (or the image's own, when it is coarser)."""
+def _windows(pair: LabelledImage, input_hw: tuple[int, int], gsd_m: float) -> list[tuple[slice, slice]]:
+    """Tiles of the camera's aspect whose ground scale, once resized to the input, is `gsd_m`
+    (or the image's own, when it is coarser)."""
     h, w = pair.labels.shape
-    ww = min(w, int(round(input_hw[1] * max(_EVAL_GSD_M, pair.metres_per_pixel) / pair.metres_per_pixel)))
+    ww = min(w, int(round(input_hw[1] * max(gsd_m, pair.metres_per_pixel) / pair.metres_per_pixel)))
     wh = min(h, int(round(ww * input_hw[0] / input_hw[1])))
     tiles = []
     for y in range(0, max(h - wh, 0) + 1, max(wh // 2, 1)):
@@ -41,11 +41,12 @@ def _windows(pair: LabelledImage, input_hw: tuple[int, int]) -> list[tuple[slice
     return tiles
 
 
-def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_level: int = 3) -> Scores:
+def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_level: int = 3, gsd_m: float = _EVAL_GSD_M) -> Scores:
+    """Scores over every pair, each seen by the network at `gsd_m` metres per input pixel."""
     n = len(Cls)
     confusion = np.zeros((n, n), np.int64)
     for pair in pairs:
-        for rows, cols in _windows(pair, segmenter.meta.input_hw):
+        for rows, cols in _windows(pair, segmenter.meta.input_hw, gsd_m):
             truth = pair.labels[rows, cols]
             pred = segmenter.classes(np.ascontiguousarray(pair.image[rows, cols]))
             keep = truth != IGNORE
@@ -68,3 +69,12 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
         safe_flagged_high=float(confusion[np.ix_(safe, high)].sum() / max(confusion[safe].sum(), 1)),
         pixels=int(confusion.sum()),
     )
+
+
+def synthetic_validation(count: int = 40, seed: int = 77, gsd_m: float | None = None) -> list[LabelledImage]:
+    """Camera views of synthetic scenes made from seeds no training run draws (training uses
+    scenes 0..7 of its own seed), at a random ground scale or at `gsd_m`."""
+    views = SyntheticViews(SampleSpec(input_hw=(360, 640)), pool_size=min(4, count), seed=seed)
+    rng = np.random.default_rng(seed)
+    # At _EVAL_GSD_M the windows are network-sized, so the network sees each view at its own scale.
+    return [LabelledImage(f"synthetic/{i}", *views.sample(rng, gsd_m), _EVAL_GSD_M) for i in range(count)]

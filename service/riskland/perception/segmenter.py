@@ -2,18 +2,20 @@
 
 A model file is either a riskland checkpoint (`torch.save` of the state_dict with its metadata:
 class set, input size, normalisation, widths) or TorchScript with the same metadata as an extra
-file. Loading checks the metadata against this riskland's class set, so a model trained for
-another class set is refused rather than silently misread. Inference resizes the frame to the
-network's input, runs under `torch.inference_mode` with a set number of threads, takes the
-argmax at the network's resolution and resizes the class ids back with nearest neighbour: no
-Python work per pixel.
+file, or ONNX with it in the model's metadata. Loading checks the metadata against this
+riskland's class set, so a model trained for another class set is refused rather than silently
+misread. Inference resizes the frame to the network's input, runs the classifier graph
+(normalisation, network, argmax) with a set number of threads, and resizes the class ids back
+with nearest neighbour: no Python work per pixel.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,9 +23,12 @@ import cv2
 import numpy as np
 import torch
 
+from riskland.config import PerceptionConfig
 from riskland.errors import RisklandError
+from riskland.perception import SHIPPED_MODEL
+from riskland.perception.label_segmenter import LabelSegmenter
 from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
-from riskland.perception.unet import UNet
+from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 from riskland.risk.memory import UNKNOWN
 
 MODEL_FORMAT = "riskland-unet/1"
@@ -40,7 +45,7 @@ class ModelMeta:
     input_hw: tuple[int, int] = (192, 320)
     mean_rgb: tuple[float, float, float] = (0.485, 0.456, 0.406)
     std_rgb: tuple[float, float, float] = (0.229, 0.224, 0.225)
-    widths: tuple[int, ...] = (16, 32, 64, 128)
+    widths: tuple[int, ...] = DEFAULT_WIDTHS
     format: str = MODEL_FORMAT
     trained_on: str = ""
 
@@ -67,18 +72,25 @@ def save_checkpoint(path: str | Path, model: UNet, meta: ModelMeta, extra: dict 
     torch.save({"format": MODEL_FORMAT, "meta": dataclasses.asdict(meta), "state_dict": model.state_dict(), **(extra or {})}, str(path))
 
 
-def _read(path: Path) -> tuple[torch.nn.Module, ModelMeta]:
+class Classifier(torch.nn.Module):
+    """Normalisation, the network and the argmax as one graph: an RGB blob (N×3×H×W, 0..1) in,
+    uint8 class ids (N×H×W) out. Exports carry this graph, so every backend is fed and read alike."""
+
+    def __init__(self, model: torch.nn.Module, meta: ModelMeta) -> None:
+        super().__init__()
+        self.model = model.eval()
+        self.register_buffer("mean", torch.tensor(meta.mean_rgb).view(1, 3, 1, 1))
+        self.register_buffer("std", torch.tensor(meta.std_rgb).view(1, 3, 1, 1))
+
+    def forward(self, blob: torch.Tensor) -> torch.Tensor:
+        return self.model((blob - self.mean) / self.std).argmax(1).to(torch.uint8)
+
+
+def load_model(path: str | Path) -> tuple[UNet, ModelMeta]:
+    """The trainable network and its metadata from a riskland checkpoint."""
+    path = Path(path)
     if not path.is_file():
         raise ModelError(f"{path}: no such model file")
-    if zipfile.is_zipfile(path) and "constants.pkl" in "".join(zipfile.ZipFile(path).namelist()):
-        extra = {"meta.json": ""}
-        try:
-            module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
-        except RuntimeError as err:
-            raise ModelError(f"{path}: not a readable TorchScript model ({str(err).splitlines()[0]})") from None
-        if not extra["meta.json"]:
-            raise ModelError(f"{path}: TorchScript without riskland metadata (export it with `riskland export`)")
-        return module, ModelMeta.from_dict(json.loads(extra["meta.json"]), str(path))
     try:
         checkpoint = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises many types for a damaged file
@@ -88,49 +100,85 @@ def _read(path: Path) -> tuple[torch.nn.Module, ModelMeta]:
     meta = ModelMeta.from_dict(checkpoint["meta"], str(path))
     model = UNet(len(meta.classes), meta.widths)
     try:
-        model.load_state_dict(checkpoint["state_dict"])
+        model.load_state_dict(checkpoint["state_dict"])  # copies half-precision weights into float
     except RuntimeError as err:
         raise ModelError(f"{path}: weights do not fit a U-Net of widths {meta.widths} ({str(err).splitlines()[0]})") from None
     return model.eval(), meta
 
 
-def load_model(path: str | Path) -> tuple[torch.nn.Module, ModelMeta]:
-    """A model and its metadata from a checkpoint or TorchScript file."""
-    return _read(Path(path))
+def _traced(model: UNet, meta: ModelMeta) -> torch.jit.ScriptModule:
+    h, w = meta.input_hw
+    with torch.inference_mode():
+        return torch.jit.freeze(torch.jit.trace(Classifier(model, meta).eval(), torch.zeros(1, 3, h, w)))
+
+
+def _open_torchscript(path: Path) -> tuple[Callable[[np.ndarray], np.ndarray], ModelMeta]:
+    extra = {"meta.json": ""}
+    try:
+        module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
+    except RuntimeError as err:
+        raise ModelError(f"{path}: not a readable TorchScript model ({str(err).splitlines()[0]})") from None
+    if not extra["meta.json"]:
+        raise ModelError(f"{path}: TorchScript without riskland metadata (export it with `riskland export`)")
+    return _torch_runner(module), ModelMeta.from_dict(json.loads(extra["meta.json"]), str(path))
+
+
+def _open_onnx(path: Path, threads: int) -> tuple[Callable[[np.ndarray], np.ndarray], ModelMeta]:
+    import onnxruntime
+
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = threads
+    options.inter_op_num_threads = 1
+    try:
+        session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    except Exception as err:  # onnxruntime raises its own exception types for a bad file
+        raise ModelError(f"{path}: not a readable ONNX model ({str(err).splitlines()[0][:200]})") from None
+    meta_json = session.get_modelmeta().custom_metadata_map.get("meta.json")
+    if not meta_json:
+        raise ModelError(f"{path}: ONNX without riskland metadata (export it with `riskland export`)")
+    name = session.get_inputs()[0].name
+    return (lambda blob: session.run(None, {name: blob})[0]), ModelMeta.from_dict(json.loads(meta_json), str(path))
+
+
+def _torch_runner(module: torch.nn.Module) -> Callable[[np.ndarray], np.ndarray]:
+    def run(blob: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            return module(torch.from_numpy(blob)).numpy()
+
+    return run
 
 
 class NetworkSegmenter:
-    """Classes and risk for camera frames, from a trained model."""
+    """Classes and risk for camera frames, from a riskland checkpoint (`.pt`, traced here unless
+    `trace` is off), TorchScript (`.ts`) or ONNX (`.onnx`, run by onnxruntime: the fastest)."""
 
     def __init__(self, path: str | Path, risk_table: str | Path | None = None, threads: int = 2, trace: bool = True) -> None:
         torch.set_num_threads(threads)
         self.path = Path(path)
-        model, self.meta = load_model(self.path)
+        if not self.path.is_file():
+            raise ModelError(f"{self.path}: no such model file")
+        if self.path.suffix == ".onnx":
+            self._run, self.meta = _open_onnx(self.path, threads)
+        elif zipfile.is_zipfile(self.path) and "constants.pkl" in "".join(zipfile.ZipFile(self.path).namelist()):
+            self._run, self.meta = _open_torchscript(self.path)
+        else:
+            model, self.meta = load_model(self.path)
+            self._run = _torch_runner(_traced(model, self.meta) if trace else Classifier(model, self.meta))
         self.name = f"unet ({self.path.name})"
-        h, w = self.meta.input_hw
-        if trace and not isinstance(model, torch.jit.ScriptModule):
-            with torch.inference_mode():
-                model = torch.jit.freeze(torch.jit.trace(model, torch.zeros(1, 3, h, w)))
-        self.model = model
         self.lut = risk_lut(load_risk_table(risk_table))
-        self._mean = torch.tensor(self.meta.mean_rgb).view(1, 3, 1, 1)
-        self._std = torch.tensor(self.meta.std_rgb).view(1, 3, 1, 1)
 
-    def _tensor(self, image_bgr: np.ndarray) -> torch.Tensor:
-        h, w = self.meta.input_hw
-        # One call resizes, scales to 0..1, swaps BGR to RGB and lays out NCHW (0.7 ms at 640×360).
-        blob = cv2.dnn.blobFromImage(image_bgr, 1.0 / 255.0, (w, h), swapRB=True)
-        return torch.from_numpy(blob).sub_(self._mean).div_(self._std)
+    def ids(self, blob: np.ndarray) -> np.ndarray:
+        """Class ids (N×h×w uint8) of a float32 RGB blob at the network's input size."""
+        return self._run(blob)
 
     def classes(self, image_bgr: np.ndarray) -> np.ndarray:
         """Class ids (uint8) at the frame's size."""
         if image_bgr.ndim != 3 or image_bgr.shape[2] != 3 or image_bgr.dtype != np.uint8:
             raise ValueError(f"expected a BGR uint8 image, got {image_bgr.dtype} {image_bgr.shape}")
-        with torch.inference_mode():
-            logits = self.model(self._tensor(image_bgr))
-        # max(0) gives the indices too, ten times faster than argmax(0) across a CHW tensor.
-        ids = logits[0].max(0).indices.to(torch.uint8).numpy()
-        return cv2.resize(ids, image_bgr.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+        h, w = self.meta.input_hw
+        # One call resizes, scales to 0..1, swaps BGR to RGB and lays out NCHW (0.7 ms at 640×360).
+        blob = cv2.dnn.blobFromImage(image_bgr, 1.0 / 255.0, (w, h), swapRB=True)
+        return cv2.resize(self._run(blob)[0], image_bgr.shape[1::-1], interpolation=cv2.INTER_NEAREST)
 
     def risk_image(self, image_bgr: np.ndarray) -> np.ndarray:
         return cv2.LUT(self.classes(image_bgr), self.lut)
@@ -144,8 +192,30 @@ class NetworkSegmenter:
 
 
 def export_torchscript(model: UNet, meta: ModelMeta, path: str | Path) -> None:
-    """Traced and frozen TorchScript, carrying the metadata as `meta.json`."""
+    """The traced and frozen classifier graph, carrying the metadata as `meta.json`."""
+    torch.jit.save(_traced(model, meta), str(path), _extra_files={"meta.json": meta.to_json()})
+
+
+def export_onnx(model: UNet, meta: ModelMeta, path: str | Path) -> None:
+    """The classifier graph as ONNX (any batch size), carrying the metadata as `meta.json`."""
+    import onnx
+
     h, w = meta.input_hw
-    with torch.inference_mode():
-        traced = torch.jit.freeze(torch.jit.trace(model.eval(), torch.zeros(1, 3, h, w)))
-    torch.jit.save(traced, str(path), _extra_files={"meta.json": meta.to_json()})
+    with warnings.catch_warnings():
+        # The TorchScript-based exporter needs nothing beyond torch; the new one needs onnxscript.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.onnx.export(
+            Classifier(model, meta).eval(), (torch.zeros(1, 3, h, w),), str(path), dynamo=False, opset_version=17,
+            input_names=["blob"], output_names=["ids"], dynamic_axes={"blob": {0: "n"}, "ids": {0: "n"}},
+        )
+    graph = onnx.load(str(path))
+    graph.metadata_props.add(key="meta.json", value=meta.to_json())
+    onnx.save(graph, str(path))
+
+
+def open_segmenter(perception: PerceptionConfig):
+    """The segmenter the configuration names: the trained network (the shipped one unless
+    `perception.model` says otherwise) or the label-reading oracle."""
+    if perception.segmenter == "oracle":
+        return LabelSegmenter(perception.risk_table or None)
+    return NetworkSegmenter(perception.model or SHIPPED_MODEL, perception.risk_table or None, perception.threads)
