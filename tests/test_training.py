@@ -52,7 +52,12 @@ def test_a_few_training_steps_lower_the_loss_and_can_resume(tmp_path: Path) -> N
 def test_real_pairs_are_mapped_into_the_class_set() -> None:
     pairs = {p.name.split("/")[0]: p for p in load_real_pairs(REAL)}
     assert set(pairs) == {"potsdam", "vaihingen", "loveda"}
-    assert (pairs["vaihingen"].image[..., 0] == pairs["vaihingen"].image[..., 2]).all()  # false colour made grey
+    import cv2
+
+    stored = cv2.imread(str(REAL / "vaihingen" / "img_dir" / "area1_0_0_512_512.png"))  # IR-R-G as B=G, G=R, R=IR
+    natural = pairs["vaihingen"].image
+    assert (natural[..., 2] == stored[..., 1]).all() and (natural[..., 1] == stored[..., 0]).all()  # red and green kept
+    assert (natural[..., 0] == natural[..., 1]).all()  # no infrared left; green stands in for blue
     valid = {int(c) for c in Cls} | {IGNORE}
     for pair in pairs.values():
         assert set(np.unique(pair.labels).tolist()) <= valid

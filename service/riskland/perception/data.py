@@ -21,7 +21,7 @@ from riskland.camera.scene_camera import SceneCamera
 from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
-from riskland.perception.classes import NO_GROUND
+from riskland.perception.classes import NO_GROUND, Cls
 from riskland.perception.mappings import ENCODINGS, IGNORE, ISPRS, LOVEDA
 
 _IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
@@ -35,7 +35,15 @@ class LabelledImage:
     metres_per_pixel: float
 
 
-def _read_pair(image_path: Path, mask_path: Path, to_internal: Callable[[np.ndarray], np.ndarray], grey: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _natural_from_irrg(image: np.ndarray) -> np.ndarray:
+    """Near-natural colour from IR-R-G false colour (stored as B=G, G=R, R=IR): drop the infrared,
+    keep red and green, and stand green in for the missing blue. Grey would keep the infrared's
+    bright vegetation, which in natural colour is dark."""
+    green, red = image[..., 0], image[..., 1]
+    return np.dstack([green, green, red])
+
+
+def _read_pair(image_path: Path, mask_path: Path, to_internal: Callable[[np.ndarray], np.ndarray], false_colour: bool = False) -> tuple[np.ndarray, np.ndarray]:
     image = cv2.imread(str(image_path), cv2.IMREAD_COLOR)
     mask = cv2.imread(str(mask_path), cv2.IMREAD_UNCHANGED)
     if image is None or mask is None:
@@ -44,23 +52,23 @@ def _read_pair(image_path: Path, mask_path: Path, to_internal: Callable[[np.ndar
         mask = cv2.cvtColor(mask, cv2.COLOR_BGR2RGB)
     if mask.shape[:2] != image.shape[:2]:
         raise RisklandError(f"{mask_path}: mask is {mask.shape[1::-1]}, image {image.shape[1::-1]}")
-    if grey:
-        # False-colour IR-R-G would teach that red means vegetation; its brightness is honest.
-        image = cv2.cvtColor(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), cv2.COLOR_GRAY2BGR)
+    if false_colour:
+        image = _natural_from_irrg(image)
     return image, to_internal(mask)
 
 
 def load_real_pairs(root: str | Path, exclude: tuple[str, ...] = ()) -> list[LabelledImage]:
-    """The labelled crops of `../shared/data/real_pairs` (Potsdam, Vaihingen as grey, LoveDA)."""
+    """The labelled crops of `../shared/data/real_pairs` (Potsdam, Vaihingen in near-natural
+    colour, LoveDA)."""
     root = Path(root)
     sources = [("potsdam", ISPRS, 0.05, False), ("vaihingen", ISPRS, 0.09, True), ("loveda", LOVEDA, 0.3, False)]
     pairs = []
-    for folder, encoding, mpp, grey in sources:
+    for folder, encoding, mpp, false_colour in sources:
         for image_path in sorted((root / folder / "img_dir").glob("*.png")):
             name = f"{folder}/{image_path.stem}"
             if name in exclude or folder in exclude:
                 continue
-            image, labels = _read_pair(image_path, root / folder / "ann_dir" / image_path.name, encoding.to_internal, grey)
+            image, labels = _read_pair(image_path, root / folder / "ann_dir" / image_path.name, encoding.to_internal, false_colour)
             pairs.append(LabelledImage(name, image, labels, mpp))
     if not pairs and not exclude:
         raise RisklandError(f"{root}: no real pairs found (expected potsdam/, vaihingen/, loveda/ with img_dir/ and ann_dir/)")
@@ -117,7 +125,8 @@ def load_image_mask_folder(root: str | Path, encoding: str, metres_per_pixel: fl
 @dataclass(frozen=True)
 class SampleSpec:
     input_hw: tuple[int, int] = (192, 320)
-    gsd_m: tuple[float, float] = (0.02, 0.16)  # the ground scale of samples: about 3 to 60 m up
+    # The ground scale the network sees: 2 to 60 m up, with a 640-wide camera and a 320-wide input.
+    gsd_m: tuple[float, float] = (0.012, 0.35)
     hfov_deg: float = 82.1
 
 
@@ -126,10 +135,12 @@ def _gsd_sample(rng: np.random.Generator, spec: SampleSpec) -> float:
     return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))  # as many low views as high
 
 
-def real_sample(pair: LabelledImage, spec: SampleSpec, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """A rotated crop of a real image at a random ground scale."""
+def real_sample(
+    pair: LabelledImage, spec: SampleSpec, rng: np.random.Generator, gsd_m: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """A rotated crop of a real image at a ground scale of `gsd_m` (random when None)."""
     h, w = spec.input_hw
-    zoom = pair.metres_per_pixel / _gsd_sample(rng, spec)  # output px per source px
+    zoom = pair.metres_per_pixel / (gsd_m or _gsd_sample(rng, spec))  # output px per source px
     angle = rng.uniform(-180.0, 180.0)
     ih, iw = pair.labels.shape
     centre = (rng.uniform(0, iw), rng.uniform(0, ih))
@@ -149,7 +160,8 @@ class SyntheticViews:
     seed: int = 0
     _scenes: list = field(default_factory=list)
 
-    def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, rng: np.random.Generator, gsd_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """A view from a random pose, `gsd_m` metres per pixel below the camera (random when None)."""
         h, w = self.spec.input_hw
         index = int(rng.integers(self.pool_size))
         while len(self._scenes) <= index:
@@ -160,7 +172,7 @@ class SyntheticViews:
             self._scenes.append(generate_scene(self.seed * 1000 + k, spec))
         scene = self._scenes[index]
         camera = CameraModel(w, h, self.spec.hfov_deg)
-        altitude = _gsd_sample(rng, self.spec) * camera.fx
+        altitude = (gsd_m or _gsd_sample(rng, self.spec)) * camera.fx
         half = [e / 2 - 10 for e in scene.extent_m]
         tilt = math.radians(8)
         pose = Pose(rng.uniform(-half[0], half[0]), rng.uniform(-half[1], half[1]), -altitude, rng.uniform(-tilt, tilt), rng.uniform(-tilt, tilt), rng.uniform(-math.pi, math.pi))
@@ -168,6 +180,70 @@ class SyntheticViews:
         labels = view.labels.copy()
         labels[labels == NO_GROUND] = IGNORE
         return view.image, labels
+
+
+@dataclass(frozen=True)
+class Cutout:
+    """One real object cut out of a labelled image, to paste into other samples."""
+
+    image: np.ndarray  # BGR, the object's bounding box
+    mask: np.ndarray  # uint8 0/255, the object's pixels
+    cls: int
+    metres_per_pixel: float
+
+
+_PASTE_CLASSES = (Cls.VEHICLE, Cls.PERSON, Cls.BIKE)
+# Open ground a pasted object may stand on; cars on roofs would teach the wrong context.
+_PASTE_GROUND = np.array([Cls.PAVED, Cls.SIDEWALK, Cls.GRASS, Cls.SOIL], np.uint8)
+
+
+def cut_objects(pairs: list[LabelledImage], area_m2: tuple[float, float] = (0.15, 60.0)) -> list[Cutout]:
+    """Every whole vehicle, person and bike of the labelled images (objects cut by the image's
+    edge, and blobs outside `area_m2`, are left out)."""
+    cutouts = []
+    for pair in pairs:
+        ih, iw = pair.labels.shape
+        for cls in _PASTE_CLASSES:
+            count, components, stats, _ = cv2.connectedComponentsWithStats((pair.labels == cls).astype(np.uint8), connectivity=8)
+            for i in range(1, count):
+                x, y, w, h, area = (int(v) for v in stats[i])
+                if not area_m2[0] <= area * pair.metres_per_pixel**2 <= area_m2[1] or x == 0 or y == 0 or x + w == iw or y + h == ih:
+                    continue
+                box = (slice(y, y + h), slice(x, x + w))
+                mask = np.where(components[box] == i, 255, 0).astype(np.uint8)
+                cutouts.append(Cutout(pair.image[box].copy(), mask, int(cls), pair.metres_per_pixel))
+    return cutouts
+
+
+def paste_objects(
+    image: np.ndarray, labels: np.ndarray, cutouts: list[Cutout], gsd_m: float, rng: np.random.Generator, count: int
+) -> None:
+    """Paste `count` random cutouts, scaled to `gsd_m`, turned, recoloured and feathered, onto
+    open ground of the sample (in place)."""
+    h, w = labels.shape
+    ground = np.flatnonzero(np.isin(labels, _PASTE_GROUND))
+    if not cutouts or ground.size == 0:
+        return
+    for _ in range(count):
+        cut = cutouts[int(rng.integers(len(cutouts)))]
+        ch, cw = cut.mask.shape
+        m = cv2.getRotationMatrix2D((cw / 2, ch / 2), rng.uniform(-180.0, 180.0), cut.metres_per_pixel / gsd_m * rng.uniform(0.9, 1.1))
+        cos, sin = abs(m[0, 0]), abs(m[0, 1])
+        ow, oh = int(ch * sin + cw * cos) + 2, int(ch * cos + cw * sin) + 2
+        if min(ow, oh) < 3 or ow >= w or oh >= h:
+            continue
+        m[:, 2] += (ow / 2 - cw / 2, oh / 2 - ch / 2)
+        patch = cv2.warpAffine(cut.image, m, (ow, oh), flags=cv2.INTER_AREA if m[0, 0] ** 2 + m[0, 1] ** 2 < 1 else cv2.INTER_LINEAR)
+        alpha = cv2.warpAffine(cut.mask, m, (ow, oh), flags=cv2.INTER_LINEAR)
+        centre = int(ground[int(rng.integers(ground.size))])
+        y = int(np.clip(centre // w - oh // 2, 0, h - oh))
+        x = int(np.clip(centre % w - ow // 2, 0, w - ow))
+        # A car's colour says little about it being a car: vary it.
+        colour = patch.astype(np.float32) * rng.uniform(0.6, 1.4, 3).astype(np.float32)
+        a = (alpha.astype(np.float32) / 255.0)[..., None]
+        region = image[y : y + oh, x : x + ow]
+        region[:] = np.clip(a * colour + (1.0 - a) * region, 0, 255).astype(np.uint8)
+        labels[y : y + oh, x : x + ow][alpha > 127] = cut.cls
 
 
 def augment(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -191,17 +267,27 @@ def augment(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def samples(
-    real: list[LabelledImage], synthetic: SyntheticViews | None, spec: SampleSpec, seed: int, real_share: float = 0.5
+    real: list[LabelledImage],
+    synthetic: SyntheticViews | None,
+    spec: SampleSpec,
+    seed: int,
+    real_share: float = 0.5,
+    cutouts: list[Cutout] | None = None,
+    paste_share: float = 0.5,
 ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """An endless, seeded stream of augmented samples, `real_share` of them from real images."""
+    """An endless, seeded stream of augmented samples, `real_share` of them from real images and
+    `paste_share` of them with up to six real `cutouts` pasted in."""
     rng = np.random.default_rng(seed)
     if not real and synthetic is None:
         raise RisklandError("no training data: give real pairs, a dataset, or the synthetic generator")
     while True:
+        gsd = _gsd_sample(rng, spec)
         if real and (synthetic is None or rng.random() < real_share):
-            image, labels = real_sample(real[int(rng.integers(len(real)))], spec, rng)
+            image, labels = real_sample(real[int(rng.integers(len(real)))], spec, rng, gsd)
         else:
-            image, labels = synthetic.sample(rng)  # type: ignore[union-attr]
+            image, labels = synthetic.sample(rng, gsd)  # type: ignore[union-attr]
+        if cutouts and rng.random() < paste_share:
+            paste_objects(image, labels, cutouts, gsd, rng, int(rng.integers(1, 7)))
         if rng.random() < 0.5:
             image, labels = image[:, ::-1], labels[:, ::-1]
         yield augment(np.ascontiguousarray(image), rng), np.ascontiguousarray(labels)

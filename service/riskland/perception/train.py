@@ -17,10 +17,10 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from riskland.perception.classes import Cls
-from riskland.perception.data import LabelledImage, SampleSpec, SyntheticViews, samples
+from riskland.perception.data import LabelledImage, SampleSpec, SyntheticViews, cut_objects, samples
 from riskland.perception.mappings import IGNORE
 from riskland.perception.segmenter import ModelMeta, save_checkpoint
-from riskland.perception.unet import UNet
+from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 
 # Rare and critical classes weigh more: missing a person costs more than missing a lawn.
 _CLASS_WEIGHT = {Cls.VEHICLE: 3.0, Cls.PERSON: 4.0, Cls.BIKE: 4.0, Cls.OBSTACLE: 2.0}
@@ -40,8 +40,9 @@ class TrainConfig:
     lr: float = 3e-3
     weight_decay: float = 1e-4
     input_hw: tuple[int, int] = (192, 320)
-    widths: tuple[int, ...] = (16, 32, 64, 128)
+    widths: tuple[int, ...] = DEFAULT_WIDTHS
     real_share: float = 0.5
+    paste_share: float = 0.5  # samples given real objects cut from the real pairs
     seed: int = 0
     threads: int = 2
     checkpoint_every: int = 200
@@ -90,7 +91,8 @@ def train(
     weights = class_weights()
     spec = SampleSpec(input_hw=config.input_hw)
     # The data stream is re-seeded from the step, so a resumed run sees fresh samples.
-    stream = samples(real, SyntheticViews(spec, seed=config.seed) if synthetic else None, spec, config.seed * 100003 + start, config.real_share)
+    synthetic_views = SyntheticViews(spec, seed=config.seed) if synthetic else None
+    stream = samples(real, synthetic_views, spec, config.seed * 100003 + start, config.real_share, cut_objects(real), config.paste_share)
     model.train()
     bar = tqdm(range(start, config.steps), desc="training", unit="step", initial=start, total=config.steps, disable=not progress)
     for step in bar:

@@ -22,10 +22,14 @@ class _Block(nn.Sequential):
         super().__init__(_conv(c_in, c_out), _conv(c_out, c_out))
 
 
+# Five levels give the context that tells a flat roof from a road; the fifth costs little at 1/64 scale.
+DEFAULT_WIDTHS = (16, 32, 64, 128, 128)
+
+
 class UNet(nn.Module):
     """Logits for `num_classes` at the input's resolution; any input size divisible by 32."""
 
-    def __init__(self, num_classes: int, widths: tuple[int, ...] = (16, 32, 64, 128), in_channels: int = 3) -> None:
+    def __init__(self, num_classes: int, widths: tuple[int, ...] = DEFAULT_WIDTHS, in_channels: int = 3) -> None:
         super().__init__()
         self.num_classes = num_classes
         self.widths = tuple(widths)
