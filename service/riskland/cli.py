@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -34,15 +35,17 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from riskland.emulation.scene import load_scene
     from riskland.emulation.synthetic import generate_scene
     from riskland.geometry import Pose
-    from riskland.perception.label_segmenter import LabelSegmenter
+    from riskland.perception.segmenter import open_segmenter
 
     config = load_config(args.config)
+    perception = dataclasses.replace(
+        config.perception,
+        **({"segmenter": "oracle"} if args.oracle else {}),
+        **({"model": args.model, "segmenter": "network"} if args.model else {}),
+    )
     scene = load_scene(args.scene) if args.scene else generate_scene(args.seed)
-    if scene.labels is None and not args.model:
-        raise RisklandError(
-            f"scene {scene.name!r} has no labels: the default segmenter reads them (the oracle); "
-            "give the scene a labels image, or a trained network with --model"
-        )
+    if scene.labels is None and perception.segmenter == "oracle":
+        raise RisklandError(f"scene {scene.name!r} has no labels for the oracle to read: give it a labels image, or use the network")
     if args.static:
         scene = scene.static()
     north, east, altitude = args.start
@@ -51,12 +54,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     half_ns, half_ew = (e / 2 for e in scene.extent_m)
     if abs(north) > half_ns or abs(east) > half_ew:
         raise RisklandError(f"--start: ({north}, {east}) is outside the scene (±{half_ns:.0f} m north, ±{half_ew:.0f} m east)")
-    if args.model:
-        from riskland.perception.segmenter import NetworkSegmenter
-
-        segmenter = NetworkSegmenter(args.model, config.perception.risk_table or None)
-    else:
-        segmenter = LabelSegmenter(config.perception.risk_table or None)
+    segmenter = open_segmenter(perception)
     out = run_demo(
         scene, Pose.at(north, east, altitude), config, segmenter, Path(args.out),
         seed=args.seed, controlled=not args.baseline, progress=not args.quiet,
@@ -75,9 +73,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _default_model() -> str:
-    from pathlib import Path
+    from riskland.perception import SHIPPED_MODEL
 
-    return str(Path(__file__).resolve().parents[2] / "models" / "riskland-unet.pt")
+    return str(SHIPPED_MODEL)
 
 
 def _cmd_segment(args: argparse.Namespace) -> int:
@@ -118,11 +116,15 @@ def _cmd_segment(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from riskland.perception.segmenter import export_torchscript, load_model
+    from riskland.perception.segmenter import export_onnx, export_torchscript, load_model
 
+    if not (args.torchscript or args.onnx):
+        raise RisklandError("export: give --torchscript OUT.ts, --onnx OUT.onnx, or both")
     model, meta = load_model(args.model)
-    export_torchscript(model, meta, args.torchscript)
-    print(f"wrote {args.torchscript}")
+    for out, export in ((args.torchscript, export_torchscript), (args.onnx, export_onnx)):
+        if out:
+            export(model, meta, out)
+            print(f"wrote {out}")
     return 0
 
 
@@ -137,13 +139,49 @@ def _cmd_train(args: argparse.Namespace) -> int:
             real += load_image_mask_folder(folder, encoding, float(mpp))
         except ValueError:
             raise RisklandError(f"--dataset: expected FOLDER:ENCODING:METRES_PER_PIXEL, got {spec!r}") from None
-    if not 0.0 <= args.real_share <= 1.0:
-        raise RisklandError(f"--real-share: must be within 0..1, got {args.real_share}")
-    config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads, real_share=args.real_share)
+    for flag in ("real_share", "paste_share"):
+        if not 0.0 <= getattr(args, flag) <= 1.0:
+            raise RisklandError(f"--{flag.replace('_', '-')}: must be within 0..1, got {getattr(args, flag)}")
+    config = TrainConfig(
+        steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads, real_share=args.real_share,
+        **({"widths": tuple(args.widths)} if args.widths else {}),
+    )
     names = sorted({p.name.split("/")[0] for p in real})
     trained_on = " + ".join((["synthetic"] if not args.no_synthetic else []) + names)
     losses = train(config, args.out, real, synthetic=not args.no_synthetic, resume=args.resume, trained_on=trained_on)
     print(f"loss {sum(losses[:20]) / min(20, len(losses)):.3f} -> {sum(losses[-20:]) / min(20, len(losses)):.3f}; wrote {args.out}/model.pt")
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from riskland.perception.classes import load_risk_table, risk_lut
+    from riskland.perception.data import load_real_pairs
+    from riskland.perception.evaluate import evaluate, synthetic_validation
+    from riskland.perception.segmenter import NetworkSegmenter
+
+    segmenter = NetworkSegmenter(args.model, args.risk_table, threads=args.threads)
+    lut = risk_lut(load_risk_table(args.risk_table))
+    trained_on = set(segmenter.meta.trained_on.split(" + "))
+    sets: dict[str, list] = {}
+    for pair in load_real_pairs(args.real_pairs) if args.real_pairs else []:
+        sets.setdefault(pair.name.split("/")[0], []).append(pair)
+    if args.synthetic:
+        sets["synthetic"] = synthetic_validation(args.synthetic)
+    if not sets:
+        raise RisklandError("evaluate: give --real-pairs DIR and/or --synthetic N")
+    report = {}
+    print(f"{'data':<22}{'high-risk IoU':>14}{'vehicle recall':>16}{'safe→high':>11}{'mIoU':>7}")
+    for name, pairs in sets.items():
+        scores = evaluate(segmenter, pairs, lut)
+        report[name] = dataclasses.asdict(scores)
+        seen = "unseen scenes" if name == "synthetic" else "trained on" if name in trained_on else "held out"
+        recall = "-" if scores.vehicle_recall is None else f"{scores.vehicle_recall:.2f}"
+        print(f"{name + ' (' + seen + ')':<22}{scores.high_risk_iou:>14.2f}{recall:>16}{scores.safe_flagged_high:>11.2f}{scores.miou:>7.2f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1))
+        print(f"wrote {args.json}")
     return 0
 
 
@@ -171,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--frames", type=int, default=300, help="frames to time (≥ 200; default 300)")
     bench.add_argument("--threads", type=int, default=2, help="OpenCV threads (default 2, a small companion computer)")
     bench.add_argument("--landings", type=int, default=3, help="whole emulated landings to time (default 3; 0 skips)")
-    bench.add_argument("--model", default=_default_model(), help="segmentation model to time (default: models/riskland-unet.pt)")
+    bench.add_argument("--model", default=_default_model(), help="segmentation model to time (default: models/riskland-unet.onnx)")
     bench.add_argument("--config", help="TOML configuration (default: built-in defaults)")
     bench.set_defaults(func=_cmd_bench)
 
@@ -183,14 +221,15 @@ def build_parser() -> argparse.ArgumentParser:
                       help="start north and east of the scene centre, and altitude, in metres (default 0 0 40)")
     demo.add_argument("--static", action="store_true", help="freeze the scene at t = 0")
     demo.add_argument("--baseline", action="store_true", help="fly the uncontrolled baseline (random spot) instead")
-    demo.add_argument("--model", help="segment with this trained network instead of reading the scene's labels")
+    demo.add_argument("--model", help="segment with this network file (default: the shipped models/riskland-unet.onnx)")
+    demo.add_argument("--oracle", action="store_true", help="read the scene's labels instead of segmenting (the upper bound)")
     demo.add_argument("--config", help="TOML configuration (default: built-in defaults)")
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_cmd_demo)
 
     segment = sub.add_parser("segment", help="segment an aerial image into classes and risk")
     segment.add_argument("image", nargs="?", help="the image (BGR as any OpenCV-readable file)")
-    segment.add_argument("--model", default=_default_model(), help="model file (default: models/riskland-unet.pt)")
+    segment.add_argument("--model", default=_default_model(), help="model file (default: models/riskland-unet.onnx)")
     segment.add_argument("--metres-per-pixel", type=float, help="the image's ground scale: segment it in tiles at the model's scale")
     segment.add_argument("--out", metavar="MASK.png", help="write the class ids (see --list-classes)")
     segment.add_argument("--risk", metavar="RISK.png", help="write the risk levels 0..4")
@@ -201,7 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     export = sub.add_parser("export", help="export a model to TorchScript")
     export.add_argument("model", help="a model file written by riskland train")
-    export.add_argument("--torchscript", required=True, metavar="OUT.ts", help="where to write the TorchScript model")
+    export.add_argument("--torchscript", metavar="OUT.ts", help="write the traced, frozen TorchScript classifier here")
+    export.add_argument("--onnx", metavar="OUT.onnx", help="write the ONNX classifier here (run by onnxruntime, the fastest)")
     export.set_defaults(func=_cmd_export)
 
     train = sub.add_parser("train", help="train the segmentation network")
@@ -215,9 +255,20 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--hold-out", action="append", default=[], metavar="NAME", help="leave a real pair out (e.g. vaihingen); repeatable")
     train.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP", help="images/ + masks/ dataset; repeatable")
     train.add_argument("--no-synthetic", action="store_true", help="do not train on the synthetic generator")
+    train.add_argument("--widths", type=int, nargs="+", help="channels per U-Net level (default: five levels, 16 32 64 128 128)")
     train.add_argument("--real-share", type=float, default=0.5, help="share of samples from real images (default 0.5)")
+    train.add_argument("--paste-share", type=float, default=0.5, help="share of samples given real vehicles cut from the real pairs (default 0.5; 0 for none)")
     train.add_argument("--resume", action="store_true", help="go on from OUT/checkpoint.pt")
     train.set_defaults(func=_cmd_train)
+
+    evaluate = sub.add_parser("evaluate", help="score a model on labelled real pairs and unseen synthetic views")
+    evaluate.add_argument("model", nargs="?", default=_default_model(), help="model file (default: models/riskland-unet.onnx)")
+    evaluate.add_argument("--real-pairs", help="the real_pairs folder of ../shared/data (Potsdam, Vaihingen, LoveDA)")
+    evaluate.add_argument("--synthetic", type=int, default=40, help="synthetic views of unseen scenes to score (default 40; 0 for none)")
+    evaluate.add_argument("--risk-table", help="class→risk TOML (default: the built-in table)")
+    evaluate.add_argument("--json", metavar="OUT.json", help="also write every score here")
+    evaluate.add_argument("--threads", type=int, default=2)
+    evaluate.set_defaults(func=_cmd_evaluate)
 
     config = sub.add_parser("config", help="print the documented default configuration, or check a file")
     config.add_argument("--check", metavar="FILE", help="validate FILE and report the first key at fault")
