@@ -146,3 +146,27 @@ def test_scores_are_perfect_for_a_perfect_segmenter_and_flag_the_alarmist() -> N
     alarmist = evaluate(_Echo(int(Cls.BUILDING)), [pair], lut)
     assert alarmist.safe_flagged_high == 1.0 and alarmist.vehicle_recall == 0.0
     assert 0.2 < alarmist.high_risk_iou < 0.4  # the high-risk share of the ground: not zero, which is why safe ground is scored too
+
+
+def test_whole_objects_are_cut_and_pasted_onto_open_ground_with_their_labels() -> None:
+    import cv2
+
+    from riskland.perception.data import cut_objects, paste_objects
+
+    source_labels = np.full((60, 60), Cls.PAVED, np.uint8)
+    source_labels[20:30, 20:26] = Cls.VEHICLE  # a whole car
+    source_labels[0:5, 0:5] = Cls.VEHICLE  # cut by the image's edge: not whole
+    source = np.full((60, 60, 3), 50, np.uint8)
+    source[20:30, 20:26] = 200
+    cutouts = cut_objects([LabelledImage("src", source, source_labels, 0.1)])
+    assert len(cutouts) == 1 and cutouts[0].mask.shape == (10, 6) and cutouts[0].cls == Cls.VEHICLE
+
+    labels = np.full((100, 100), Cls.BUILDING, np.uint8)
+    labels[:, :40] = Cls.GRASS  # the only open ground
+    image = np.zeros((100, 100, 3), np.uint8)
+    paste_objects(image, labels, cutouts, 0.1, np.random.default_rng(0), 5)
+    vehicle = labels == Cls.VEHICLE
+    assert vehicle.sum() >= 60  # at least one car's worth
+    assert not vehicle[:, 40 + 8 :].any()  # centred on the lawn: at most a car's overhang onto the roof
+    near = cv2.dilate(vehicle.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    assert not image[~near].any()  # pixels change only where an object went
