@@ -126,6 +126,7 @@ def test_render_from_ground_shows_a_ground_mark_where_projection_says(pose: Pose
     raster = np.zeros((800, 800), np.uint8)
     target = CAMERA.image_to_ground(pose, np.array([400.0, 150.0]))
     col, row = np.rint(grid.to_cell(target)).astype(int)
+    assume(2 <= row < raster.shape[0] - 3 and 2 <= col < raster.shape[1] - 3)  # steep tilts look past the 200 m raster
     raster[row - 2 : row + 3, col - 2 : col + 3] = 9
     image = render_from_ground(raster, grid, CAMERA, pose)
     vs, us = np.nonzero(image == 9)
