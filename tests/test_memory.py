@@ -42,6 +42,8 @@ def risk_images(draw: st.DrawFn) -> np.ndarray:
 def test_memory_never_decreases(updates: list[tuple[Pose, np.ndarray]]) -> None:
     memory = RiskMemory(MemoryConfig(resolution_m=0.2, size_cells=1024))
     for pose, risk in updates:
+        corners = memory.grid.to_cell(CAMERA.footprint(pose))
+        assume(corners.min() >= 0 and corners.max() < memory.size_cells - 1)  # a view past the edge scrolls the grid
         before = memory.cells.copy()
         result = memory.update(CAMERA, pose, risk)
         assert result.accepted and not result.scrolled
