@@ -1,6 +1,10 @@
 """Perception: class set, class→risk tables and segmenters."""
 
+import sys
 from pathlib import Path
 
-# The weights the project trained and ships (see models/MODEL_CARD.md), in the source tree.
-SHIPPED_MODEL = Path(__file__).resolve().parents[3] / "models" / "riskland-unet.onnx"
+_MODEL_NAME = "riskland-unet.onnx"
+# The weights the project trained and ships (see models/MODEL_CARD.md): in the source tree, or
+# where a wheel installs them.
+_MODEL_DIRS = (Path(__file__).resolve().parents[3] / "models", Path(sys.prefix) / "share" / "riskland" / "models")
+SHIPPED_MODEL = next((d / _MODEL_NAME for d in _MODEL_DIRS if (d / _MODEL_NAME).is_file()), _MODEL_DIRS[0] / _MODEL_NAME)
