@@ -113,6 +113,28 @@ def test_scale_aware_tiling_covers_the_whole_image(model_file: Path) -> None:
     assert len(np.unique(ids)) > 1
 
 
+class _EdgeMarker:
+    """Calls the outer 8 px of every input it sees class 1, the rest class 0: so tile seams
+    show wherever a tile's edge is kept."""
+
+    meta = META
+
+    def classes(self, image: np.ndarray) -> np.ndarray:
+        ids = np.ones(image.shape[:2], np.uint8)
+        ids[8:-8, 8:-8] = 0
+        return ids
+
+
+def test_tiles_are_stitched_from_their_centres_without_seams() -> None:
+    ih, iw = META.input_hw
+    image = np.zeros((ih * 3 + 37, iw * 2 + 51, 3), np.uint8)  # not a whole number of tiles
+    ids = segment_at_scale(_EdgeMarker(), image, metres_per_pixel=0.08, gsd_m=0.08)
+    assert ids.shape == image.shape[:2]
+    inner = ids[8:-8, 8:-8]
+    assert not inner.any()  # no tile edge inside the image
+    assert ids[:8].all() and ids[:, -8:].all()  # the image's own edges are still segmented
+
+
 def test_segment_cli_writes_mask_risk_and_overlay(model_file: Path, tmp_path: Path, capsys) -> None:
     import cv2
 
