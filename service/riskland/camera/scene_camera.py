@@ -15,6 +15,7 @@ import numpy as np
 
 from riskland.emulation.agents import AgentBoxes
 from riskland.emulation.scene import Scene
+from riskland.emulation.synthetic import car_top
 from riskland.geometry import CameraModel, Pose, render_from_ground
 from riskland.perception.classes import NO_GROUND, Cls
 
@@ -51,10 +52,13 @@ def draw_agents(image: np.ndarray, labels: np.ndarray, agents: AgentBoxes, polyg
         pts = np.round(poly).astype(np.int32)
         palette = _AGENT_BGR.get(Cls(int(cls)), [(128, 128, 128)])
         colour = palette[int(track) % len(palette)]
-        cv2.fillConvexPoly(image, pts, colour)
         cv2.fillConvexPoly(labels, pts, int(cls))
+        if cls == Cls.VEHICLE:
+            car_top(image, poly, colour)
+            continue
+        cv2.fillConvexPoly(image, pts, colour)
         centre = poly.mean(axis=0)
-        inner = np.round(centre + 0.45 * (poly - centre)).astype(np.int32)  # a windscreen, a head
+        inner = np.round(centre + 0.45 * (poly - centre)).astype(np.int32)  # a head, a rider
         cv2.fillConvexPoly(image, inner, tuple(int(v * 0.35) for v in colour))
 
 

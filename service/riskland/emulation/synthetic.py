@@ -1,10 +1,14 @@
 """A seeded procedural urban block: the built-in scene, and later a source of training data.
 
 Roads with markings and parked cars, sidewalks, lots holding buildings (grey, red, dark and
-light roofs with vents and shadows), lawns (bright or dry) with trees and paths, plazas, parking,
-ponds and bare soil. Cars and bikes drive the roads and pedestrians walk the sidewalks and cross
-the lawns, as SDD-format tracks. Labels are drawn with the same shapes as the colours, so they are
-exact, agents included. Everything is procedural: nothing is read from disk.
+light roofs; flat ones with parapets, gravel and plant casting shadows, pitched ones with ridges
+and tile courses), lawns (bright or dry) with trees and paths, plazas, parking, ponds and bare
+soil. Cars and bikes drive the roads and pedestrians walk the sidewalks and cross the lawns, as
+SDD-format tracks. Labels are drawn with the same shapes as the colours, so they are exact, agents
+included. Everything is procedural: nothing is read from disk.
+
+The layout (and so the labels and the agents) comes from one random stream and the surface detail
+from another, so that detail can be made more real without moving a single label.
 """
 
 from __future__ import annotations
@@ -31,6 +35,8 @@ _TEXTURE = {Cls.PAVED: 10, Cls.SIDEWALK: 12, Cls.GRASS: 26, Cls.SOIL: 22, Cls.TR
 _ROOF_BGR = [(118, 118, 120), (150, 152, 155), (60, 62, 66), (70, 80, 150), (55, 70, 120), (185, 188, 190), (95, 100, 110)]
 _LAWN_BGR = [(60, 135, 70), (50, 150, 90), (70, 120, 80), (80, 140, 120), (95, 150, 140)]  # bright .. dry
 _CAR_BGR = [(30, 30, 200), (200, 200, 200), (20, 20, 20), (160, 90, 30), (230, 230, 235), (40, 120, 200), (90, 90, 90), (30, 140, 40)]
+# Per-pixel grain (gravel, asphalt aggregate, grass blades): what tells a roof from a road up close.
+_GRAIN = {Cls.PAVED: 7, Cls.SIDEWALK: 5, Cls.GRASS: 9, Cls.SOIL: 10, Cls.TREE: 8, Cls.BUILDING: 8, Cls.WATER: 2}
 
 
 @dataclass(frozen=True)
@@ -47,11 +53,12 @@ class SyntheticSpec:
 class _Canvas:
     """Colour and labels drawn together, in metres."""
 
-    def __init__(self, spec: SyntheticSpec, rng: np.random.Generator) -> None:
+    def __init__(self, spec: SyntheticSpec, rng: np.random.Generator, detail: np.random.Generator) -> None:
         n = spec.size_px
         self.px_per_m = 1.0 / spec.metres_per_pixel
         self.size = n
-        self.rng = rng
+        self.rng = rng  # the layout
+        self.detail = detail  # surface detail only: never labels
         self.labels = np.full((n, n), int(Cls.GRASS), np.uint8)
         self.colour = np.empty((n, n, 3), np.uint8)
         self.colour[:] = _LAWN_BGR[0]
@@ -82,9 +89,38 @@ class _Canvas:
     def shadow_disc(self, x: float, y: float, r: float, offset: tuple[float, float]) -> None:
         cv2.circle(self.shadow, (self.px(x + offset[0]), self.px(y + offset[1])), self.px(r), 255, -1)
 
+    def paint_rect(self, x0: float, y0: float, x1: float, y1: float, bgr: tuple[int, int, int], thickness: float | None = None) -> None:
+        """Colour only, inside a labelled shape; `thickness` in metres draws an outline."""
+        line = -1 if thickness is None else max(1, self.px(thickness))
+        cv2.rectangle(self.colour, (self.px(x0), self.px(y0)), (self.px(x1) - 1, self.px(y1) - 1), bgr, line)
+
 
 def _jitter(rng: np.random.Generator, bgr: tuple[int, int, int], amount: int = 12) -> tuple[int, int, int]:
     return tuple(int(np.clip(c + rng.integers(-amount, amount + 1), 0, 255)) for c in bgr)  # type: ignore[return-value]
+
+
+def _scaled(bgr: tuple[int, int, int], gain: float, lift: float = 0.0) -> tuple[int, int, int]:
+    return tuple(int(np.clip(v * gain + lift, 0, 255)) for v in bgr)  # type: ignore[return-value]
+
+
+def car_top(image: np.ndarray, corners_px: np.ndarray, body: tuple[int, int, int]) -> None:
+    """A car seen from above inside its footprint (4 corners, pixels): the body colour, a dark
+    windscreen and rear window across the long axis, and a lighter roof between them."""
+    p = np.asarray(corners_px, np.float64)
+    if np.linalg.norm(p[1] - p[0]) < np.linalg.norm(p[2] - p[1]):
+        p = p[[1, 2, 3, 0]]  # p0 -> p1 runs along the car
+
+    def band(t0: float, t1: float, inset: float) -> np.ndarray:
+        a0, a1 = p[0] + t0 * (p[1] - p[0]), p[0] + t1 * (p[1] - p[0])
+        b0, b1 = p[3] + t0 * (p[2] - p[3]), p[3] + t1 * (p[2] - p[3])
+        quad = np.array([a0 + inset * (b0 - a0), a1 + inset * (b1 - a1), b1 + inset * (a1 - b1), b0 + inset * (a0 - b0)])
+        return np.round(quad).astype(np.int32)
+
+    cv2.fillConvexPoly(image, band(0.0, 1.0, 0.0), body)
+    glass = _scaled(body, 0.2, 12)
+    cv2.fillConvexPoly(image, band(0.24, 0.4, 0.1), glass)
+    cv2.fillConvexPoly(image, band(0.74, 0.84, 0.12), glass)
+    cv2.fillConvexPoly(image, band(0.42, 0.72, 0.16), _scaled(body, 1.12, 8))
 
 
 def _road_lines(rng: np.random.Generator, extent_m: float) -> list[tuple[float, float]]:
@@ -107,15 +143,26 @@ def _draw_lot(c: _Canvas, x0: float, y0: float, x1: float, y1: float, sun: tuple
         height = rng.uniform(4.0, 25.0)
         offset = (sun[0] * height * 0.4, sun[1] * height * 0.4)
         c.shadow_rect(bx0, by0, bx1, by1, offset)
+        cv2.rectangle(c.shadow, (c.px(bx0), c.px(by0)), (c.px(bx1) - 1, c.px(by1) - 1), 0, -1)  # not on its own roof
         roof = _jitter(rng, _ROOF_BGR[rng.integers(len(_ROOF_BGR))])
         c.rect(bx0, by0, bx1, by1, Cls.BUILDING, roof)
-        if rng.random() < 0.5:  # a ridge line
+        pitched = rng.random() < 0.5
+        if pitched:  # a ridge line
             mid = (by0 + by1) / 2
             shade = tuple(int(v * 0.8) for v in roof)
             c.rect(bx0, mid, bx1, by1, Cls.BUILDING, shade)  # type: ignore[arg-type]
+            _tile_courses(c, bx0, by0, bx1, by1, roof)
+        else:
+            _parapet(c, bx0, by0, bx1, by1, roof, sun)
         for _ in range(int(rng.integers(0, 6))):  # vents and plant on the roof
             vx, vy = rng.uniform(bx0 + 1, max(bx0 + 1.1, bx1 - 2)), rng.uniform(by0 + 1, max(by0 + 1.1, by1 - 2))
-            c.rect(vx, vy, vx + rng.uniform(0.6, 2.0), vy + rng.uniform(0.6, 2.0), Cls.BUILDING, _jitter(rng, (170, 172, 175), 30))
+            _roof_plant(c, vx, vy, vx + rng.uniform(0.6, 2.0), vy + rng.uniform(0.6, 2.0), _jitter(rng, (170, 172, 175), 30), sun)
+        if not pitched:
+            for _ in range(int(c.detail.integers(0, 8))):  # flat roofs carry more: units, hatches, skylights
+                vx, vy = c.detail.uniform(bx0 + 1, max(bx0 + 1.1, bx1 - 3)), c.detail.uniform(by0 + 1, max(by0 + 1.1, by1 - 3))
+                tone = (170, 172, 175) if c.detail.random() < 0.7 else (50, 52, 58)  # metal, or dark glass
+                x1_, y1_ = min(bx1 - 0.5, vx + c.detail.uniform(0.5, 3.0)), min(by1 - 0.5, vy + c.detail.uniform(0.5, 3.0))
+                _roof_plant(c, vx, vy, x1_, y1_, _jitter(c.detail, tone, 30), sun)
     elif kind == "parking" and w > 10 and h > 10:
         c.rect(x0, y0, x1, y1, Cls.PAVED, _jitter(rng, (88, 90, 92)))
         stall = 2.6
@@ -144,6 +191,34 @@ def _draw_lot(c: _Canvas, x0: float, y0: float, x1: float, y1: float, sun: tuple
             _tree(c, rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(2.0, 5.0), sun)
 
 
+def _parapet(c: _Canvas, x0: float, y0: float, x1: float, y1: float, roof: tuple[int, int, int], sun: tuple[float, float]) -> None:
+    """A flat roof's rim: a lit coping, and the low wall's shadow falling onto the roof."""
+    d = c.detail
+    rim, wall = d.uniform(0.25, 0.5), d.uniform(0.4, 1.2)
+    offset = (sun[0] * wall * 0.4, sun[1] * wall * 0.4)
+    for sx0, sy0, sx1, sy1 in ((x0, y0, x1, y0 + rim), (x0, y1 - rim, x1, y1), (x0, y0, x0 + rim, y1), (x1 - rim, y0, x1, y1)):
+        c.shadow_rect(sx0, sy0, sx1, sy1, offset)
+    c.paint_rect(x0, y0, x1, y1, _scaled(roof, d.uniform(1.1, 1.4), 10), thickness=rim)
+
+
+def _tile_courses(c: _Canvas, x0: float, y0: float, x1: float, y1: float, roof: tuple[int, int, int]) -> None:
+    """Rows of tiles along the ridge, on most pitched roofs."""
+    d = c.detail
+    if d.random() < 0.35:
+        return
+    gap = d.uniform(0.3, 0.45)
+    line = _scaled(roof, d.uniform(0.65, 0.85))
+    for y in np.arange(y0 + gap, y1, gap):
+        cv2.line(c.colour, (c.px(x0), c.px(y)), (c.px(x1) - 1, c.px(y)), line, 1)
+
+
+def _roof_plant(c: _Canvas, x0: float, y0: float, x1: float, y1: float, bgr: tuple[int, int, int], sun: tuple[float, float]) -> None:
+    """A unit, vent or skylight on a roof (colour only: it is still roof), with its shadow."""
+    height = c.detail.uniform(0.2, 1.5)
+    c.shadow_rect(x0, y0, x1, y1, (sun[0] * height * 0.4, sun[1] * height * 0.4))
+    c.paint_rect(x0, y0, x1, y1, bgr)
+
+
 def _draw_lawn_ground(c: _Canvas, x0: float, y0: float, x1: float, y1: float) -> None:
     c.rect(x0, y0, x1, y1, Cls.GRASS, _jitter(c.rng, _LAWN_BGR[c.rng.integers(len(_LAWN_BGR))], 10))
 
@@ -154,6 +229,15 @@ def _tree(c: _Canvas, x: float, y: float, r: float, sun: tuple[float, float]) ->
     c.shadow_disc(x, y, r, offset)
     c.disc(x, y, r, Cls.TREE, _jitter(rng, (40, 95, 45), 15))
     c.disc(x - r * 0.25, y - r * 0.25, r * 0.55, Cls.TREE, _jitter(rng, (55, 120, 60), 15))  # the lit side
+    # A crown is clumps of leaves, each lit on the sun's side and dark on the other.
+    d = c.detail
+    cv2.circle(c.shadow, (c.px(x), c.px(y)), c.px(r), 0, -1)  # its own shadow falls beside it, not on it
+    for _ in range(int(d.integers(8, 18))):
+        a, rho = d.uniform(0, 2 * math.pi), r * math.sqrt(d.uniform(0, 0.6))
+        cx, cy, cr = x + rho * math.cos(a), y + rho * math.sin(a), r * d.uniform(0.18, 0.38)
+        leaf = _scaled(_jitter(d, (45, 105, 50), 8), d.uniform(0.75, 1.3))
+        cv2.circle(c.colour, (c.px(cx + sun[0] * cr * 0.3), c.px(cy + sun[1] * cr * 0.3)), c.px(cr), _scaled(leaf, 0.6), -1)
+        cv2.circle(c.colour, (c.px(cx), c.px(cy)), c.px(cr * 0.8), leaf, -1)
 
 
 def _parked_car(c: _Canvas, x: float, y: float, w: float, h: float, sun: tuple[float, float]) -> None:
@@ -161,10 +245,10 @@ def _parked_car(c: _Canvas, x: float, y: float, w: float, h: float, sun: tuple[f
     c.shadow_rect(x, y, x + w, y + h, (sun[0] * 0.8, sun[1] * 0.8))
     body = _CAR_BGR[rng.integers(len(_CAR_BGR))]
     c.rect(x, y, x + w, y + h, Cls.VEHICLE, body)
-    if w < h:
-        c.rect(x + 0.2, y + h * 0.3, x + w - 0.2, y + h * 0.6, Cls.VEHICLE, (40, 35, 30))
-    else:
-        c.rect(x + w * 0.3, y + 0.2, x + w * 0.6, y + h - 0.2, Cls.VEHICLE, (40, 35, 30))
+    corners = np.array([(x, y), (x + w, y), (x + w, y + h), (x, y + h)]) * c.px_per_m
+    if c.detail.random() < 0.5:
+        corners = corners[[2, 3, 0, 1]]  # parked either way round
+    car_top(c.colour, corners, _jitter(c.detail, body, 20))
 
 
 def _draw_roads(c: _Canvas, extent: float, rows: list, cols: list, sun: tuple[float, float]) -> None:
@@ -211,6 +295,10 @@ def _texture(c: _Canvas) -> np.ndarray:
     for cls, amp in _TEXTURE.items():
         strength[int(cls)] = amp
     offset = cv2.multiply(cv2.LUT(c.labels, strength), noise)
+    grain = np.zeros(256, np.float32)
+    for cls, amp in _GRAIN.items():
+        grain[int(cls)] = amp
+    offset += cv2.multiply(cv2.LUT(c.labels, grain), c.detail.standard_normal((n, n), np.float32))
     shadow = cv2.GaussianBlur(c.shadow, (0, 0), max(1.0, c.px(0.3)))
     shade = cv2.convertScaleAbs(shadow, alpha=-0.45, beta=255.0).astype(np.float32) * (1.0 / 255.0)
     gain = rng.uniform(0.8, 1.15) * np.array([rng.uniform(0.92, 1.08), 1.0, rng.uniform(0.92, 1.08)])
@@ -268,7 +356,7 @@ def generate_scene(seed: int = 0, spec: SyntheticSpec = SyntheticSpec()) -> Scen
     """A new synthetic urban scene; the same seed and spec give the same scene."""
     rng = np.random.default_rng(seed)
     extent = spec.size_px * spec.metres_per_pixel
-    c = _Canvas(spec, rng)
+    c = _Canvas(spec, rng, np.random.default_rng([seed, 1]))
     angle = rng.uniform(0, 2 * math.pi)
     sun = (math.cos(angle), math.sin(angle))
     rows, cols = _road_lines(rng, extent), _road_lines(rng, extent)
