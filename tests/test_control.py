@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from pointmass import PointMass
 
 from riskland.config import ControlConfig
 from riskland.control.pid import AltitudeController, DescentLaw, HorizontalController, PIDController, PIDGains
@@ -112,3 +113,19 @@ def test_far_from_the_target_the_horizontal_integral_does_not_wind_up() -> None:
     for t in np.arange(10.0, 12.0, 0.1):
         controller.update(np.array([2.0, 0.0]), HERE, 0.0, t)
     assert controller.north.integral > 0.0
+
+
+def test_a_stale_integral_cannot_park_the_vehicle_beside_a_new_target() -> None:
+    """Wound up towards one spot, then given another just outside the integral zone, the frozen
+    integral used to balance the P term there: the vehicle hovered 3 m off its target for good,
+    never consistent, never descending (found flying the network over scene 101)."""
+    config = ControlConfig()
+    controller = HorizontalController(config)
+    for t in np.arange(0.0, 15.0, 0.05):  # held 2.5 m short of a spot: the integral saturates
+        controller.update(np.array([2.5, 0.0]), HERE, 0.0, t)
+    assert controller.north.integral == pytest.approx(math.radians(config.horizontal_integral_limit_deg))
+    vehicle, target = PointMass(0.0, 0.0, 20.0), np.array([-4.0, 0.0])
+    for t in np.arange(15.0, 75.0, 0.02):
+        roll, pitch = controller.update(target, np.array([vehicle.north_m, vehicle.east_m]), vehicle.yaw_rad, t)
+        vehicle.step(Setpoint.from_radians(roll, pitch, 0.0, 0.0), 0.02)
+    assert math.hypot(vehicle.north_m - target[0], vehicle.east_m - target[1]) < 0.5

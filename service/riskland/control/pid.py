@@ -8,6 +8,8 @@ The paper's horizontal law is PD. Against a steady wind a PD holds the vehicle o
 (drag·wind)/(m·g·Kp): 1.8 m in a 3.6 m/s wind with the default gains, more than τ, so the spot
 never becomes consistent and the vehicle never descends. The integral removes that offset; it is
 clamped (anti-windup) and only integrates near the target, so a long approach does not wind it up.
+Away from the target it leaks rather than freezes: a frozen integral near its clamp balances the P
+term just outside the zone, and the vehicle would hover there, off its target, for good.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ class PIDGains:
     derivative_tau_s: float = 0.0
     ki: float = 0.0
     integral_limit: float = math.inf
+    leak_tau_s: float = math.inf  # while not integrating, the integral decays with this time constant
 
 
 class PIDController:
@@ -53,6 +56,8 @@ class PIDController:
             self.rate += alpha * (raw - self.rate)
             if integrate and g.ki:
                 self.integral = min(max(self.integral + g.ki * error * dt, -g.integral_limit), g.integral_limit)
+            elif not integrate:
+                self.integral *= math.exp(-dt / g.leak_tau_s)
         if self._last_t is None or t > self._last_t:
             self._last_t, self._last_y = t, measurement
         return g.kp * error + self.integral - g.kd * self.rate
@@ -73,6 +78,7 @@ class HorizontalController:
             config.derivative_tau_s,
             config.horizontal_ki,
             math.radians(config.horizontal_integral_limit_deg),
+            config.horizontal_integral_leak_s,
         )
         self.north = PIDController(gains)
         self.east = PIDController(gains)
