@@ -1,3 +1,4 @@
+import cv2
 import numpy as np
 
 from riskland.camera.scene_camera import SceneCamera
@@ -48,3 +49,26 @@ def test_agent_labels_are_exact_where_the_agents_are_at_every_time() -> None:
     # They move: the same track is elsewhere five seconds later.
     moved = np.abs(scene.agents_at(5.0).boxes - scene.agents_at(0.0).boxes).max(axis=1)
     assert (moved > 0).mean() > 0.9
+
+
+def test_woods_and_street_trees_grow_canopy_and_shade_the_roads() -> None:
+    plain = generate_scene(6, SPEC)
+    wooded = generate_scene(6, SyntheticSpec(**{**SPEC.__dict__, "woods": 1.0, "street_trees": 1.0}))
+    assert (wooded.labels == Cls.TREE).mean() > 2 * (plain.labels == Cls.TREE).mean()
+
+    def trees_over_the_road_edge(scene) -> float:
+        paved = scene.labels == Cls.PAVED
+        near_road = cv2.dilate(paved.astype(np.uint8), np.ones((21, 21), np.uint8)).astype(bool)  # within 1 m
+        return float(((scene.labels == Cls.TREE) & near_road).mean())
+
+    assert trees_over_the_road_edge(wooded) > 5 * max(trees_over_the_road_edge(plain), 1e-4)
+
+
+def test_roofs_carry_fine_detail_as_real_ones_do() -> None:
+    """Parapets, plant, tiles and gravel: a roof must not be told from a road by its flatness."""
+    for seed in (0, 1, 4):
+        scene = generate_scene(seed, SPEC)
+        image = scene.background.astype(np.float32)
+        detail = np.abs(image - cv2.GaussianBlur(image, (0, 0), 7)).mean(axis=2)  # against a 0.7 m blur
+        inside = cv2.erode((scene.labels == Cls.BUILDING).astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+        assert detail[inside].mean() > 6.5, seed  # flat-coloured roofs measured 3.6-5.9

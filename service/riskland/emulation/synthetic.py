@@ -48,6 +48,9 @@ class SyntheticSpec:
     bikes: int = 6
     duration_s: float = 180.0
     fps: float = 30.0
+    # Training scenes want more trees than the built-in scene has; 0 leaves a scene as it was.
+    woods: float = 0.0  # share of lawn lots grown over with closed canopy
+    street_trees: float = 0.0  # chance of a tree at each slot along the sidewalks, shading the road
 
 
 class _Canvas:
@@ -59,6 +62,7 @@ class _Canvas:
         self.size = n
         self.rng = rng  # the layout
         self.detail = detail  # surface detail only: never labels
+        self.woods = spec.woods
         self.labels = np.full((n, n), int(Cls.GRASS), np.uint8)
         self.colour = np.empty((n, n, 3), np.uint8)
         self.colour[:] = _LAWN_BGR[0]
@@ -180,6 +184,9 @@ def _draw_lot(c: _Canvas, x0: float, y0: float, x1: float, y1: float, sun: tuple
             c.rect(ox, oy, ox + rng.uniform(0.4, 1.8), oy + rng.uniform(0.4, 0.7), Cls.OBSTACLE, _jitter(rng, (60, 70, 90), 20))
     elif kind == "soil":
         c.rect(x0, y0, x1, y1, Cls.SOIL, _jitter(rng, _GROUND_BGR[Cls.SOIL], 20))
+    elif c.woods and rng.random() < c.woods:
+        _draw_lawn_ground(c, x0, y0, x1, y1)
+        _woods(c, x0, y0, x1, y1, sun)
     else:
         _draw_lawn_ground(c, x0, y0, x1, y1)
         if rng.random() < 0.25 and w > 20 and h > 20:
@@ -238,6 +245,30 @@ def _tree(c: _Canvas, x: float, y: float, r: float, sun: tuple[float, float]) ->
         leaf = _scaled(_jitter(d, (45, 105, 50), 8), d.uniform(0.75, 1.3))
         cv2.circle(c.colour, (c.px(cx + sun[0] * cr * 0.3), c.px(cy + sun[1] * cr * 0.3)), c.px(cr), _scaled(leaf, 0.6), -1)
         cv2.circle(c.colour, (c.px(cx), c.px(cy)), c.px(cr * 0.8), leaf, -1)
+
+
+def _woods(c: _Canvas, x0: float, y0: float, x1: float, y1: float, sun: tuple[float, float]) -> None:
+    """Closed canopy: crowns on a jittered grid, close enough to overlap, with a few gaps."""
+    rng = c.rng
+    spacing = rng.uniform(3.5, 7.0)
+    for gx in np.arange(x0 + spacing / 2, x1, spacing):
+        for gy in np.arange(y0 + spacing / 2, y1, spacing):
+            if rng.random() < 0.88:
+                r = spacing * rng.uniform(0.5, 0.8)
+                _tree(c, gx + rng.uniform(-0.3, 0.3) * spacing, gy + rng.uniform(-0.3, 0.3) * spacing, r, sun)
+
+
+def _street_trees(c: _Canvas, extent: float, rows: list, cols: list, sun: tuple[float, float], chance: float) -> None:
+    """Trees along the sidewalks, their crowns and shadows over the road and the walk."""
+    rng = c.rng
+    for vertical, roads in ((False, rows), (True, cols)):
+        for centre, width in roads:
+            for side in (-1, 1):
+                across = centre + side * (width / 2 + rng.uniform(1.0, 2.0))
+                for along in np.arange(rng.uniform(0, 6), extent, rng.uniform(7.0, 12.0)):
+                    if rng.random() < chance:
+                        r = rng.uniform(2.0, 4.0)
+                        _tree(c, across, along, r, sun) if vertical else _tree(c, along, across, r, sun)
 
 
 def _parked_car(c: _Canvas, x: float, y: float, w: float, h: float, sun: tuple[float, float]) -> None:
@@ -300,7 +331,7 @@ def _texture(c: _Canvas) -> np.ndarray:
         grain[int(cls)] = amp
     offset += cv2.multiply(cv2.LUT(c.labels, grain), c.detail.standard_normal((n, n), np.float32))
     shadow = cv2.GaussianBlur(c.shadow, (0, 0), max(1.0, c.px(0.3)))
-    shade = cv2.convertScaleAbs(shadow, alpha=-0.45, beta=255.0).astype(np.float32) * (1.0 / 255.0)
+    shade = cv2.convertScaleAbs(shadow, alpha=-c.detail.uniform(0.35, 0.65), beta=255.0).astype(np.float32) * (1.0 / 255.0)
     gain = rng.uniform(0.8, 1.15) * np.array([rng.uniform(0.92, 1.08), 1.0, rng.uniform(0.92, 1.08)])
     channels = []
     for ch, colour in enumerate(cv2.split(c.colour)):
@@ -372,6 +403,8 @@ def generate_scene(seed: int = 0, spec: SyntheticSpec = SyntheticSpec()) -> Scen
                 for ly0, ly1 in zip(ys[:-1], ys[1:]):
                     if lx1 - lx0 > 4 and ly1 - ly0 > 4:
                         _draw_lot(c, lx0, ly0, lx1, ly1, sun)
+    if spec.street_trees:
+        _street_trees(c, extent, rows, cols, sun, spec.street_trees)
     image = _texture(c)
     agents = _agents(rng, spec, rows, cols, c.labels)
     return Scene(f"synthetic-{seed}", image, spec.metres_per_pixel, c.labels, agents)

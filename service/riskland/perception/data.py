@@ -158,6 +158,9 @@ class SyntheticViews:
     spec: SampleSpec
     pool_size: int = 8
     seed: int = 0
+    # More canopy than the built-in scene: real frames hold woods and street trees.
+    woods: float = 0.3
+    street_trees: float = 0.5
     _scenes: list = field(default_factory=list)
 
     def sample(self, rng: np.random.Generator, gsd_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -168,7 +171,10 @@ class SyntheticViews:
             k = len(self._scenes)
             scene_rng = np.random.default_rng(self.seed * 1000 + k)
             mpp = float(scene_rng.uniform(0.04, 0.1))
-            spec = SyntheticSpec(size_px=1536, metres_per_pixel=mpp, pedestrians=120, moving_cars=30, bikes=15, duration_s=60.0)
+            spec = SyntheticSpec(
+                size_px=1536, metres_per_pixel=mpp, pedestrians=120, moving_cars=30, bikes=15, duration_s=60.0,
+                woods=self.woods, street_trees=self.street_trees,
+            )
             self._scenes.append(generate_scene(self.seed * 1000 + k, spec))
         scene = self._scenes[index]
         camera = CameraModel(w, h, self.spec.hfov_deg)
