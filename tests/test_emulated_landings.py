@@ -70,7 +70,8 @@ def test_static_controlled_lands_safely_at_least_19_of_20(static_runs) -> None:
     controlled, _ = static_runs
     _check(controlled)
     assert _rate(controlled) >= 19
-    assert min(r.nearest_hazard_m or np.inf for r in controlled) > 0.5
+    # None: no hazard within the search radius; 0.0 is on one, and must not pass for "none".
+    assert all(r.nearest_hazard_m is None or r.nearest_hazard_m > 0.5 for r in controlled)
 
 
 def test_dynamic_controlled_lands_safely_at_least_18_of_20(dynamic_runs) -> None:
