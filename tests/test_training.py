@@ -170,3 +170,17 @@ def test_whole_objects_are_cut_and_pasted_onto_open_ground_with_their_labels() -
     assert not vehicle[:, 40 + 8 :].any()  # centred on the lawn: at most a car's overhang onto the roof
     near = cv2.dilate(vehicle.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
     assert not image[~near].any()  # pixels change only where an object went
+
+
+@needs_real
+def test_the_train_command_passes_its_levers_to_the_run(tmp_path: Path) -> None:
+    import torch
+
+    from riskland.cli import main
+
+    args = ["train", "--out", str(tmp_path), "--real-pairs", str(REAL), "--no-synthetic", "--steps", "2", "--batch", "2"]
+    args += ["--widths", "8", "16", "32", "64", "--paste-share", "0.25", "--woods", "0.1", "--street-trees", "0.9"]
+    assert main(args) == 0
+    recorded = torch.load(str(tmp_path / "checkpoint.pt"), map_location="cpu", weights_only=False)["train_config"]
+    assert "paste_share=0.25" in recorded and "woods=0.1" in recorded and "street_trees=0.9" in recorded
+    assert main([*args[:-6], "--woods", "1.5"]) == 2  # out of range: refused

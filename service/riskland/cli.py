@@ -139,11 +139,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
             real += load_image_mask_folder(folder, encoding, float(mpp))
         except ValueError:
             raise RisklandError(f"--dataset: expected FOLDER:ENCODING:METRES_PER_PIXEL, got {spec!r}") from None
-    for flag in ("real_share", "paste_share"):
+    for flag in ("real_share", "paste_share", "woods", "street_trees"):
         if not 0.0 <= getattr(args, flag) <= 1.0:
             raise RisklandError(f"--{flag.replace('_', '-')}: must be within 0..1, got {getattr(args, flag)}")
     config = TrainConfig(
         steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads, real_share=args.real_share,
+        paste_share=args.paste_share, woods=args.woods, street_trees=args.street_trees,
         **({"widths": tuple(args.widths)} if args.widths else {}),
     )
     names = sorted({p.name.split("/")[0] for p in real})
@@ -258,6 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--widths", type=int, nargs="+", help="channels per U-Net level (default: five levels, 16 32 64 128 128)")
     train.add_argument("--real-share", type=float, default=0.5, help="share of samples from real images (default 0.5)")
     train.add_argument("--paste-share", type=float, default=0.5, help="share of samples given real vehicles cut from the real pairs (default 0.5; 0 for none)")
+    train.add_argument("--woods", type=float, default=0.3, help="share of the synthetic scenes' lawn lots grown over with trees (default 0.3)")
+    train.add_argument("--street-trees", type=float, default=0.5, help="chance of a street tree at each sidewalk slot of the synthetic scenes (default 0.5)")
     train.add_argument("--resume", action="store_true", help="go on from OUT/checkpoint.pt")
     train.set_defaults(func=_cmd_train)
 

@@ -43,6 +43,8 @@ class TrainConfig:
     widths: tuple[int, ...] = DEFAULT_WIDTHS
     real_share: float = 0.5
     paste_share: float = 0.5  # samples given real objects cut from the real pairs
+    woods: float = 0.3  # of the synthetic scenes' lawn lots (SyntheticViews)
+    street_trees: float = 0.5
     seed: int = 0
     threads: int = 2
     checkpoint_every: int = 200
@@ -91,7 +93,7 @@ def train(
     weights = class_weights()
     spec = SampleSpec(input_hw=config.input_hw)
     # The data stream is re-seeded from the step, so a resumed run sees fresh samples.
-    synthetic_views = SyntheticViews(spec, seed=config.seed) if synthetic else None
+    synthetic_views = SyntheticViews(spec, seed=config.seed, woods=config.woods, street_trees=config.street_trees) if synthetic else None
     stream = samples(real, synthetic_views, spec, config.seed * 100003 + start, config.real_share, cut_objects(real), config.paste_share)
     model.train()
     bar = tqdm(range(start, config.steps), desc="training", unit="step", initial=start, total=config.steps, disable=not progress)
