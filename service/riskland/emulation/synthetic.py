@@ -165,8 +165,8 @@ def _draw_lot(c: _Canvas, x0: float, y0: float, x1: float, y1: float, sun: tuple
             for _ in range(int(c.detail.integers(0, 8))):  # flat roofs carry more: units, hatches, skylights
                 vx, vy = c.detail.uniform(bx0 + 1, max(bx0 + 1.1, bx1 - 3)), c.detail.uniform(by0 + 1, max(by0 + 1.1, by1 - 3))
                 tone = (170, 172, 175) if c.detail.random() < 0.7 else (50, 52, 58)  # metal, or dark glass
-                x1_, y1_ = min(bx1 - 0.5, vx + c.detail.uniform(0.5, 3.0)), min(by1 - 0.5, vy + c.detail.uniform(0.5, 3.0))
-                _roof_plant(c, vx, vy, x1_, y1_, _jitter(c.detail, tone, 30), sun)
+                ux1, uy1 = min(bx1 - 0.5, vx + c.detail.uniform(0.5, 3.0)), min(by1 - 0.5, vy + c.detail.uniform(0.5, 3.0))
+                _roof_plant(c, vx, vy, ux1, uy1, _jitter(c.detail, tone, 30), sun)
     elif kind == "parking" and w > 10 and h > 10:
         c.rect(x0, y0, x1, y1, Cls.PAVED, _jitter(rng, (88, 90, 92)))
         stall = 2.6
@@ -267,8 +267,8 @@ def _street_trees(c: _Canvas, extent: float, rows: list, cols: list, sun: tuple[
                 across = centre + side * (width / 2 + rng.uniform(1.0, 2.0))
                 for along in np.arange(rng.uniform(0, 6), extent, rng.uniform(7.0, 12.0)):
                     if rng.random() < chance:
-                        r = rng.uniform(2.0, 4.0)
-                        _tree(c, across, along, r, sun) if vertical else _tree(c, along, across, r, sun)
+                        x, y = (across, along) if vertical else (along, across)
+                        _tree(c, x, y, rng.uniform(2.0, 4.0), sun)
 
 
 def _parked_car(c: _Canvas, x: float, y: float, w: float, h: float, sun: tuple[float, float]) -> None:
@@ -315,6 +315,14 @@ def _draw_roads(c: _Canvas, extent: float, rows: list, cols: list, sun: tuple[fl
                         _parked_car(c, s, kerb - 0.1, 4.5, 1.9, sun)
 
 
+def _per_class(amplitude: dict[Cls, float]) -> np.ndarray:
+    """A 256-entry lookup table of a per-class amplitude (0 for classes not named)."""
+    lut = np.zeros(256, np.float32)
+    for cls, amp in amplitude.items():
+        lut[int(cls)] = amp
+    return lut
+
+
 def _texture(c: _Canvas) -> np.ndarray:
     """Noise at three scales, stronger on grass and soil than on roofs, lit by a random sun."""
     rng, n = c.rng, c.size
@@ -322,14 +330,8 @@ def _texture(c: _Canvas) -> np.ndarray:
     for cells, weight in ((n // 256, 0.5), (n // 32, 0.3), (n // 4, 0.4)):
         low = rng.standard_normal((max(2, cells), max(2, cells))).astype(np.float32)
         noise += weight * cv2.resize(low, (n, n), interpolation=cv2.INTER_CUBIC)
-    strength = np.zeros(256, np.float32)
-    for cls, amp in _TEXTURE.items():
-        strength[int(cls)] = amp
-    offset = cv2.multiply(cv2.LUT(c.labels, strength), noise)
-    grain = np.zeros(256, np.float32)
-    for cls, amp in _GRAIN.items():
-        grain[int(cls)] = amp
-    offset += cv2.multiply(cv2.LUT(c.labels, grain), c.detail.standard_normal((n, n), np.float32))
+    offset = cv2.multiply(cv2.LUT(c.labels, _per_class(_TEXTURE)), noise)
+    offset += cv2.multiply(cv2.LUT(c.labels, _per_class(_GRAIN)), c.detail.standard_normal((n, n), np.float32))
     shadow = cv2.GaussianBlur(c.shadow, (0, 0), max(1.0, c.px(0.3)))
     shade = cv2.convertScaleAbs(shadow, alpha=-c.detail.uniform(0.35, 0.65), beta=255.0).astype(np.float32) * (1.0 / 255.0)
     gain = rng.uniform(0.8, 1.15) * np.array([rng.uniform(0.92, 1.08), 1.0, rng.uniform(0.92, 1.08)])
