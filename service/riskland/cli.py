@@ -157,13 +157,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from riskland.perception.classes import load_risk_table, risk_lut
     from riskland.perception.data import load_real_pairs
     from riskland.perception.evaluate import evaluate, synthetic_validation
     from riskland.perception.segmenter import NetworkSegmenter
 
     segmenter = NetworkSegmenter(args.model, args.risk_table, threads=args.threads)
-    lut = risk_lut(load_risk_table(args.risk_table))
     trained_on = set(segmenter.meta.trained_on.split(" + "))
     sets: dict[str, list] = {}
     for pair in load_real_pairs(args.real_pairs) if args.real_pairs else []:
@@ -175,7 +173,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     report = {}
     print(f"{'data':<22}{'high-risk IoU':>14}{'vehicle recall':>16}{'safe→high':>11}{'mIoU':>7}")
     for name, pairs in sets.items():
-        scores = evaluate(segmenter, pairs, lut)
+        scores = evaluate(segmenter, pairs, segmenter.lut)
         report[name] = dataclasses.asdict(scores)
         seen = "unseen scenes" if name == "synthetic" else "trained on" if name in trained_on else "held out"
         recall = "-" if scores.vehicle_recall is None else f"{scores.vehicle_recall:.2f}"
@@ -239,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     segment.add_argument("--threads", type=int, default=2)
     segment.set_defaults(func=_cmd_segment)
 
-    export = sub.add_parser("export", help="export a model to TorchScript")
+    export = sub.add_parser("export", help="export a model to TorchScript and/or ONNX")
     export.add_argument("model", help="a model file written by riskland train")
     export.add_argument("--torchscript", metavar="OUT.ts", help="write the traced, frozen TorchScript classifier here")
     export.add_argument("--onnx", metavar="OUT.onnx", help="write the ONNX classifier here (run by onnxruntime, the fastest)")
