@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from riskland.config import Config
-from riskland.control.lander import Command, Lander, LanderDecision, LanderInput, RiskFrame, State, TERMINAL
+from riskland.control.lander import Command, Lander, LanderDecision, LanderInput, RiskFrame, TERMINAL
 from riskland.control.setpoint import Setpoint
 from riskland.geometry import CameraModel, GroundGrid, Pose, render_from_ground
 from riskland.telemetry import FlightMode, Telemetry

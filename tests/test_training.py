@@ -184,3 +184,24 @@ def test_the_train_command_passes_its_levers_to_the_run(tmp_path: Path) -> None:
     recorded = torch.load(str(tmp_path / "checkpoint.pt"), map_location="cpu", weights_only=False)["train_config"]
     assert "paste_share=0.25" in recorded and "woods=0.1" in recorded and "street_trees=0.9" in recorded
     assert main([*args[:-6], "--woods", "1.5"]) == 2  # out of range: refused
+
+
+def test_extra_images_make_their_share_of_the_real_samples_however_many_they_are() -> None:
+    few = [LabelledImage("pairs/a", np.zeros((200, 200, 3), np.uint8), np.full((200, 200), Cls.GRASS, np.uint8), 0.05)]
+    many = [LabelledImage(f"pseudo/{i}", np.zeros((200, 200, 3), np.uint8), np.full((200, 200), Cls.TREE, np.uint8), 0.05) for i in range(40)]
+    stream = samples(few, None, SampleSpec(input_hw=(32, 48)), seed=3, extra=many, extra_share=0.3)
+    drawn = [next(stream)[1][0, 0] == Cls.TREE for _ in range(400)]
+    assert 0.24 < np.mean(drawn) < 0.36
+    only = samples([], None, SampleSpec(input_hw=(32, 48)), seed=3, extra=many, extra_share=0.3)
+    assert all(next(only)[1][0, 0] == Cls.TREE for _ in range(20))  # with no pairs, all from the extra
+
+
+def test_a_mask_of_the_wrong_kind_names_its_file(tmp_path: Path) -> None:
+    import cv2
+
+    (tmp_path / "images").mkdir()
+    (tmp_path / "masks").mkdir()
+    cv2.imwrite(str(tmp_path / "images" / "a.png"), np.zeros((8, 8, 3), np.uint8))
+    cv2.imwrite(str(tmp_path / "masks" / "a.png"), np.full((8, 8, 3), (0, 1, 2), np.uint8))  # colour, not ids
+    with pytest.raises(RisklandError, match=r"a\.png.*one class id per pixel"):
+        load_image_mask_folder(tmp_path, "isprs", 0.05)

@@ -132,25 +132,86 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from riskland.perception.data import load_image_mask_folder, load_real_pairs
     from riskland.perception.train import TrainConfig, train
 
+    def datasets(flag: str, specs: list[str]) -> list:
+        pairs = []
+        for spec in specs:
+            try:
+                folder, encoding, mpp = spec.rsplit(":", 2)
+                scale = float(mpp)
+            except ValueError:
+                raise RisklandError(f"--{flag}: expected FOLDER:ENCODING:METRES_PER_PIXEL, got {spec!r}") from None
+            pairs += load_image_mask_folder(folder, encoding, scale)
+        return pairs
+
     real = load_real_pairs(args.real_pairs, exclude=tuple(args.hold_out)) if args.real_pairs else []
-    for spec in args.dataset:
-        try:
-            folder, encoding, mpp = spec.rsplit(":", 2)
-            real += load_image_mask_folder(folder, encoding, float(mpp))
-        except ValueError:
-            raise RisklandError(f"--dataset: expected FOLDER:ENCODING:METRES_PER_PIXEL, got {spec!r}") from None
-    for flag in ("real_share", "paste_share", "woods", "street_trees"):
+    real += datasets("dataset", args.dataset)
+    extra = datasets("extra", args.extra)
+    for flag in ("real_share", "paste_share", "woods", "street_trees", "extra_share"):
         if not 0.0 <= getattr(args, flag) <= 1.0:
             raise RisklandError(f"--{flag.replace('_', '-')}: must be within 0..1, got {getattr(args, flag)}")
     config = TrainConfig(
         steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads, real_share=args.real_share,
-        paste_share=args.paste_share, woods=args.woods, street_trees=args.street_trees,
+        paste_share=args.paste_share, woods=args.woods, street_trees=args.street_trees, init=args.init or "",
+        extra_share=args.extra_share if extra else 0.0,
         **({"widths": tuple(args.widths)} if args.widths else {}),
     )
-    names = sorted({p.name.split("/")[0] for p in real})
+    names = sorted({p.name.split("/")[0] for p in real + extra})
     trained_on = " + ".join((["synthetic"] if not args.no_synthetic else []) + names)
-    losses = train(config, args.out, real, synthetic=not args.no_synthetic, resume=args.resume, trained_on=trained_on)
+    losses = train(config, args.out, real, synthetic=not args.no_synthetic, resume=args.resume, trained_on=trained_on, extra=extra)
     print(f"loss {sum(losses[:20]) / min(20, len(losses)):.3f} -> {sum(losses[-20:]) / min(20, len(losses)):.3f}; wrote {args.out}/model.pt")
+    return 0
+
+
+def _unlabelled(specs: list[str]) -> list:
+    """The images of every `FOLDER:METRES_PER_PIXEL` given to --images."""
+    from riskland.perception.pretrain import load_unlabelled
+
+    images = []
+    for spec in specs:
+        folder, _, mpp = spec.rpartition(":")
+        try:
+            scale = float(mpp)
+        except ValueError:
+            raise RisklandError(f"--images: expected FOLDER:METRES_PER_PIXEL, got {spec!r}") from None
+        images += load_unlabelled(folder, scale)
+    return images
+
+
+def _cmd_pretrain(args: argparse.Namespace) -> int:
+    from riskland.perception.pretrain import PretrainConfig, pretrain
+
+    images = _unlabelled(args.images)
+    config = PretrainConfig(steps=args.steps, seed=args.seed, threads=args.threads, **({"widths": tuple(args.widths)} if args.widths else {}))
+    losses = pretrain(config, args.out, images)
+    print(f"{len(images)} images; loss {sum(losses[:20]) / min(20, len(losses)):.3f} -> {sum(losses[-20:]) / min(20, len(losses)):.3f}; wrote {args.out}")
+    return 0
+
+
+def _cmd_pseudo_label(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import cv2
+    from tqdm import tqdm
+
+    from riskland.perception.pseudo_labels import pseudo_label
+    from riskland.perception.segmenter import load_model
+
+    if not 0.0 < args.confidence < 1.0:
+        raise RisklandError(f"--confidence: must be within 0..1, got {args.confidence}")
+    model, meta = load_model(args.model)
+    images = _unlabelled(args.images)
+    out = Path(args.out)
+    kept, written = [], {}
+    for item in tqdm(images, desc="pseudo-labelling", unit="image"):
+        label = pseudo_label(model, meta, item.image, item.metres_per_pixel, args.gsd, args.confidence)
+        folder, stem = item.name.split("/", 1)  # one dataset per --images folder: each has its scale
+        for part, pixels in (("images", item.image), ("masks", label.labels)):
+            (out / folder / part).mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(out / folder / part / f"{stem}.png"), pixels)
+        kept.append(label.kept)
+        written[folder] = item.metres_per_pixel
+    flags = " ".join(f"--extra {out / folder}:riskland:{mpp}" for folder, mpp in written.items())
+    print(f"{len(images)} images, {100 * sum(kept) / len(kept):.0f}% of pixels kept; train on them with {flags}")
     return 0
 
 
@@ -259,8 +320,28 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--paste-share", type=float, default=0.5, help="share of samples given real vehicles cut from the real pairs (default 0.5; 0 for none)")
     train.add_argument("--woods", type=float, default=0.3, help="share of the synthetic scenes' lawn lots grown over with trees (default 0.3)")
     train.add_argument("--street-trees", type=float, default=0.5, help="chance of a street tree at each sidewalk slot of the synthetic scenes (default 0.5)")
+    train.add_argument("--extra", action="append", default=[], metavar="FOLDER:ENCODING:MPP", help="like --dataset, but drawn for --extra-share of the real samples, whatever its size (pseudo-labels)")
+    train.add_argument("--extra-share", type=float, default=0.3, help="share of the real samples drawn from --extra (default 0.3)")
+    train.add_argument("--init", metavar="PRETRAINED.pt", help="start from weights written by riskland pretrain")
     train.add_argument("--resume", action="store_true", help="go on from OUT/checkpoint.pt")
     train.set_defaults(func=_cmd_train)
+
+    pretrain = sub.add_parser("pretrain", help="self-supervised pretraining on unlabelled frames (masked-patch inpainting)")
+    pretrain.add_argument("--out", required=True, metavar="PRETRAINED.pt", help="where to write the weights, for riskland train --init")
+    pretrain.add_argument("--images", action="append", required=True, metavar="FOLDER:MPP", help="a folder of unlabelled images and their metres per pixel; repeatable")
+    pretrain.add_argument("--steps", type=int, default=1500)
+    pretrain.add_argument("--seed", type=int, default=0)
+    pretrain.add_argument("--threads", type=int, default=2)
+    pretrain.add_argument("--widths", type=int, nargs="+", help="channels per U-Net level, as riskland train will use")
+    pretrain.set_defaults(func=_cmd_pretrain)
+
+    pseudo = sub.add_parser("pseudo-label", help="write a model's confident classes of unlabelled frames as training masks")
+    pseudo.add_argument("model", help="a model file written by riskland train (model.pt)")
+    pseudo.add_argument("--images", action="append", required=True, metavar="FOLDER:MPP", help="a folder of unlabelled images and their metres per pixel; repeatable")
+    pseudo.add_argument("--out", required=True, help="folder for FOLDER/images/ and FOLDER/masks/ (riskland ids, 254 where unsure)")
+    pseudo.add_argument("--confidence", type=float, default=0.9, help="keep pixels whose class probability reaches this (default 0.9)")
+    pseudo.add_argument("--gsd", type=float, default=0.08, help="metres per network pixel to read the frames at (default 0.08); masks keep the frames' pixels")
+    pseudo.set_defaults(func=_cmd_pseudo_label)
 
     evaluate = sub.add_parser("evaluate", help="score a model on labelled real pairs and unseen synthetic views")
     evaluate.add_argument("model", nargs="?", default=_default_model(), help="model file (default: models/riskland-unet.onnx)")

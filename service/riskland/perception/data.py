@@ -54,7 +54,10 @@ def _read_pair(image_path: Path, mask_path: Path, to_internal: Callable[[np.ndar
         raise RisklandError(f"{mask_path}: mask is {mask.shape[1::-1]}, image {image.shape[1::-1]}")
     if false_colour:
         image = _natural_from_irrg(image)
-    return image, to_internal(mask)
+    try:
+        return image, to_internal(mask)
+    except ValueError as err:
+        raise RisklandError(f"{mask_path}: {err}") from None
 
 
 def load_real_pairs(root: str | Path, exclude: tuple[str, ...] = ()) -> list[LabelledImage]:
@@ -280,16 +283,21 @@ def samples(
     real_share: float = 0.5,
     cutouts: list[Cutout] | None = None,
     paste_share: float = 0.5,
+    extra: list[LabelledImage] | None = None,
+    extra_share: float = 0.0,
 ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """An endless, seeded stream of augmented samples, `real_share` of them from real images and
-    `paste_share` of them with up to six real `cutouts` pasted in."""
+    `paste_share` of them with up to six real `cutouts` pasted in. Of the real samples,
+    `extra_share` come from the `extra` images (such as pseudo-labelled ones), so that many of
+    them cannot crowd out a few labelled pairs."""
     rng = np.random.default_rng(seed)
-    if not real and synthetic is None:
+    if not real and not extra and synthetic is None:
         raise RisklandError("no training data: give real pairs, a dataset, or the synthetic generator")
     while True:
         gsd = _gsd_sample(rng, spec)
-        if real and (synthetic is None or rng.random() < real_share):
-            image, labels = real_sample(real[int(rng.integers(len(real)))], spec, rng, gsd)
+        if (real or extra) and (synthetic is None or rng.random() < real_share):
+            pool = extra if extra and (not real or rng.random() < extra_share) else real
+            image, labels = real_sample(pool[int(rng.integers(len(pool)))], spec, rng, gsd)  # type: ignore[index]
         else:
             image, labels = synthetic.sample(rng, gsd)  # type: ignore[union-attr]
         if cutouts and rng.random() < paste_share:

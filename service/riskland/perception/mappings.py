@@ -114,6 +114,9 @@ UAVID = ColourEncoding(
     ),
 )
 
+# riskland's own ids, as `riskland segment --out` and `riskland pseudo-label` write them.
+RISKLAND = IndexEncoding("riskland", tuple((c.name.lower(), int(c)) for c in _C))
+
 ENCODINGS: dict[str, IndexEncoding | ColourEncoding] = {
     "sdd": SEMANTIC_DRONE,
     "udd5": UDD5,
@@ -123,4 +126,5 @@ ENCODINGS: dict[str, IndexEncoding | ColourEncoding] = {
     "isprs": ISPRS,
     "loveda": LOVEDA,
     "floodnet": FLOODNET,
+    "riskland": RISKLAND,
 }

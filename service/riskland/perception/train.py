@@ -48,6 +48,8 @@ class TrainConfig:
     seed: int = 0
     threads: int = 2
     checkpoint_every: int = 200
+    init: str = ""  # weights from `riskland pretrain` to start from (all but the head)
+    extra_share: float = 0.0  # of the real samples, drawn from the `extra` images
 
 
 def to_tensors(pairs: list[tuple[np.ndarray, np.ndarray]], meta: ModelMeta) -> tuple[torch.Tensor, torch.Tensor]:
@@ -66,9 +68,11 @@ def train(
     resume: bool = False,
     progress: bool = True,
     trained_on: str = "",
+    extra: list[LabelledImage] | None = None,
 ) -> list[float]:
     """Train and write `out_dir/checkpoint.pt` (resumable) and `out_dir/model.pt` (weights and
-    metadata only). Returns the loss of every step run."""
+    metadata only). Returns the loss of every step run. `extra` images (pseudo-labelled, say)
+    make `config.extra_share` of the real samples, and give no objects to paste."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.threads)
@@ -76,6 +80,10 @@ def train(
     random.seed(config.seed)
     meta = ModelMeta(input_hw=config.input_hw, widths=config.widths, trained_on=trained_on)
     model = UNet(len(Cls), config.widths)
+    if config.init:
+        from riskland.perception.pretrain import load_pretrained  # pretrain builds on this module
+
+        load_pretrained(config.init, model)
     optimiser = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     warmup = max(1, config.steps // 20)
     schedule = torch.optim.lr_scheduler.LambdaLR(
@@ -94,7 +102,8 @@ def train(
     spec = SampleSpec(input_hw=config.input_hw)
     # The data stream is re-seeded from the step, so a resumed run sees fresh samples.
     synthetic_views = SyntheticViews(spec, seed=config.seed, woods=config.woods, street_trees=config.street_trees) if synthetic else None
-    stream = samples(real, synthetic_views, spec, config.seed * 100003 + start, config.real_share, cut_objects(real), config.paste_share)
+    stream = samples(real, synthetic_views, spec, config.seed * 100003 + start, config.real_share, cut_objects(real), config.paste_share,
+        extra, config.extra_share)
     model.train()
     bar = tqdm(range(start, config.steps), desc="training", unit="step", initial=start, total=config.steps, disable=not progress)
     for step in bar:
