@@ -82,3 +82,13 @@ def test_the_command_writes_a_dataset_that_training_reads(tmp_path: Path) -> Non
     assert pair.image.shape[:2] == (150, 210) and (pair.labels == Cls.TREE).all()
     assert main(["pseudo-label", str(tmp_path / "model.pt"), "--images", f"{frames}:0.04", "--out", str(out), "--confidence", "1.5"]) == 2
     assert main(["pseudo-label", str(tmp_path / "missing.pt"), "--images", f"{frames}:0.04", "--out", str(out)]) == 2
+
+
+def test_two_folders_of_one_name_are_refused_before_anything_is_written(tmp_path: Path) -> None:
+    for parent in ("a", "b"):
+        (tmp_path / parent / "frames").mkdir(parents=True)
+        cv2.imwrite(str(tmp_path / parent / "frames" / "x.png"), _frame())
+    save_checkpoint(tmp_path / "model.pt", _model(Cls.TREE), META)
+    args = ["pseudo-label", str(tmp_path / "model.pt"), "--out", str(tmp_path / "out")]
+    assert main([*args, "--images", f"{tmp_path / 'a' / 'frames'}:0.04", "--images", f"{tmp_path / 'b' / 'frames'}:0.05"]) == 2
+    assert not (tmp_path / "out").exists()

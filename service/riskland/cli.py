@@ -13,6 +13,7 @@ from riskland import __version__
 from riskland.config import defaults_toml, load_config
 from riskland.control.lander import mermaid_diagram
 from riskland.errors import RisklandError
+from riskland.perception.tiling import TRAINED_GSD_M
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -198,6 +199,9 @@ def _cmd_pseudo_label(args: argparse.Namespace) -> int:
 
     if not 0.0 < args.confidence < 1.0:
         raise RisklandError(f"--confidence: must be within 0..1, got {args.confidence}")
+    folders = [Path(spec.rpartition(":")[0]).name for spec in args.images]
+    if len(set(folders)) < len(folders):
+        raise RisklandError(f"--images: folders must have different names, each is written to OUT/NAME ({', '.join(folders)})")
     model, meta = load_model(args.model)
     images = _unlabelled(args.images)
     out = Path(args.out)
@@ -340,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     pseudo.add_argument("--images", action="append", required=True, metavar="FOLDER:MPP", help="a folder of unlabelled images and their metres per pixel; repeatable")
     pseudo.add_argument("--out", required=True, help="folder for FOLDER/images/ and FOLDER/masks/ (riskland ids, 254 where unsure)")
     pseudo.add_argument("--confidence", type=float, default=0.9, help="keep pixels whose class probability reaches this (default 0.9)")
-    pseudo.add_argument("--gsd", type=float, default=0.08, help="metres per network pixel to read the frames at (default 0.08); masks keep the frames' pixels")
+    pseudo.add_argument("--gsd", type=float, default=TRAINED_GSD_M, help=f"metres per network pixel to read the frames at (default {TRAINED_GSD_M}); masks keep the frames' pixels")
     pseudo.set_defaults(func=_cmd_pseudo_label)
 
     evaluate = sub.add_parser("evaluate", help="score a model on labelled real pairs and unseen synthetic views")

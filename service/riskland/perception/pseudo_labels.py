@@ -18,6 +18,7 @@ import torch
 
 from riskland.perception.mappings import IGNORE
 from riskland.perception.segmenter import ModelMeta
+from riskland.perception.tiling import TRAINED_GSD_M
 from riskland.perception.train import to_tensors
 
 _STRIDE = 64  # the U-Net's coarsest level: inputs are padded to a multiple of it
@@ -33,7 +34,7 @@ class PseudoLabel:
 
 
 def pseudo_label(
-    model: torch.nn.Module, meta: ModelMeta, image_bgr: np.ndarray, metres_per_pixel: float, gsd_m: float = 0.08, confidence: float = 0.9
+    model: torch.nn.Module, meta: ModelMeta, image_bgr: np.ndarray, metres_per_pixel: float, gsd_m: float = TRAINED_GSD_M, confidence: float = 0.9
 ) -> PseudoLabel:
     """The network's confident classes for each pixel of `image_bgr`, read at `gsd_m` metres per
     network pixel."""
