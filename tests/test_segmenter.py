@@ -179,3 +179,22 @@ def test_evaluate_scores_a_model_on_unseen_synthetic_views(model_file: Path, tmp
     assert 0.0 <= scores["high_risk_iou"] <= 1.0 and 0.0 <= scores["safe_flagged_high"] <= 1.0
     assert scores["pixels"] > 0 and "paved" in scores["class_iou"]
     assert main(["evaluate", str(model_file), "--synthetic", "0"]) == 2  # nothing to score
+
+
+def test_evaluate_scores_a_labelled_dataset_and_a_model_agrees_with_its_own_masks(model_file: Path, tmp_path: Path) -> None:
+    import json
+
+    import cv2
+
+    data = tmp_path / "flights"
+    (data / "images").mkdir(parents=True)
+    (data / "masks").mkdir()
+    h, w = META.input_hw
+    image = _images(1)[0][:h, :w].copy()  # one window of the network's size at 0.08 m/px: read as a whole
+    cv2.imwrite(str(data / "images" / "a.png"), image)
+    cv2.imwrite(str(data / "masks" / "a.png"), NetworkSegmenter(model_file).classes(image))  # as riskland segment --out writes
+    args = ["evaluate", str(model_file), "--dataset", f"{data}:riskland:0.08", "--synthetic", "0", "--json", str(tmp_path / "s.json")]
+    assert main(args) == 0
+    scores = json.loads((tmp_path / "s.json").read_text())["flights"]
+    assert scores["miou"] == 1.0 and scores["pixels"] == image.shape[0] * image.shape[1]
+    assert main([*args[:3], f"{data}:riskland", "--synthetic", "0"]) == 2  # no scale

@@ -129,24 +129,28 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _datasets(flag: str, specs: list[str]) -> list:
+    """The labelled images of every `FOLDER:ENCODING:METRES_PER_PIXEL` given to `--flag`."""
+    from riskland.perception.data import load_image_mask_folder
+
+    pairs = []
+    for spec in specs:
+        try:
+            folder, encoding, mpp = spec.rsplit(":", 2)
+            scale = float(mpp)
+        except ValueError:
+            raise RisklandError(f"--{flag}: expected FOLDER:ENCODING:METRES_PER_PIXEL, got {spec!r}") from None
+        pairs += load_image_mask_folder(folder, encoding, scale)
+    return pairs
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
-    from riskland.perception.data import load_image_mask_folder, load_real_pairs
+    from riskland.perception.data import load_real_pairs
     from riskland.perception.train import TrainConfig, train
 
-    def datasets(flag: str, specs: list[str]) -> list:
-        pairs = []
-        for spec in specs:
-            try:
-                folder, encoding, mpp = spec.rsplit(":", 2)
-                scale = float(mpp)
-            except ValueError:
-                raise RisklandError(f"--{flag}: expected FOLDER:ENCODING:METRES_PER_PIXEL, got {spec!r}") from None
-            pairs += load_image_mask_folder(folder, encoding, scale)
-        return pairs
-
     real = load_real_pairs(args.real_pairs, exclude=tuple(args.hold_out)) if args.real_pairs else []
-    real += datasets("dataset", args.dataset)
-    extra = datasets("extra", args.extra)
+    real += _datasets("dataset", args.dataset)
+    extra = _datasets("extra", args.extra)
     for flag in ("real_share", "paste_share", "woods", "street_trees", "extra_share"):
         if not 0.0 <= getattr(args, flag) <= 1.0:
             raise RisklandError(f"--{flag.replace('_', '-')}: must be within 0..1, got {getattr(args, flag)}")
@@ -229,12 +233,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     segmenter = NetworkSegmenter(args.model, args.risk_table, threads=args.threads)
     trained_on = set(segmenter.meta.trained_on.split(" + "))
     sets: dict[str, list] = {}
-    for pair in load_real_pairs(args.real_pairs) if args.real_pairs else []:
+    for pair in (load_real_pairs(args.real_pairs) if args.real_pairs else []) + _datasets("dataset", args.dataset):
         sets.setdefault(pair.name.split("/")[0], []).append(pair)
     if args.synthetic:
         sets["synthetic"] = synthetic_validation(args.synthetic)
     if not sets:
-        raise RisklandError("evaluate: give --real-pairs DIR and/or --synthetic N")
+        raise RisklandError("evaluate: give --real-pairs DIR, --dataset FOLDER:ENCODING:MPP and/or --synthetic N")
     report = {}
     print(f"{'data':<22}{'high-risk IoU':>14}{'vehicle recall':>16}{'safe→high':>11}{'mIoU':>7}")
     for name, pairs in sets.items():
@@ -350,6 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("evaluate", help="score a model on labelled real pairs and unseen synthetic views")
     evaluate.add_argument("model", nargs="?", default=_default_model(), help="model file (default: models/riskland-unet.onnx)")
     evaluate.add_argument("--real-pairs", help="the real_pairs folder of ../shared/data (Potsdam, Vaihingen, LoveDA)")
+    evaluate.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP", help="also score a labelled dataset (as riskland train --dataset reads it); repeatable")
     evaluate.add_argument("--synthetic", type=int, default=40, help="synthetic views of unseen scenes to score (default 40; 0 for none)")
     evaluate.add_argument("--risk-table", help="class→risk TOML (default: the built-in table)")
     evaluate.add_argument("--json", metavar="OUT.json", help="also write every score here")
