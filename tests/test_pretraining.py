@@ -79,8 +79,11 @@ def test_pretraining_learns_to_paint_the_blanks_and_training_starts_from_it(tmp_
     with pytest.raises(RisklandError, match="widths"):
         load_pretrained(tmp_path / "pre.pt", UNet(len(Cls), (8, 16, 32, 64)))
     (tmp_path / "junk.pt").write_bytes(b"not a torch file")
-    with pytest.raises(RisklandError, match="not a riskland pretrained"):
+    with pytest.raises(RisklandError, match="not a readable pretrained weights file"):
         load_pretrained(tmp_path / "junk.pt", model)
+    torch.save({"state_dict": {}}, str(tmp_path / "other.pt"))
+    with pytest.raises(RisklandError, match="not a riskland pretrained"):
+        load_pretrained(tmp_path / "other.pt", model)
     with pytest.raises(RisklandError, match="no such"):
         load_pretrained(tmp_path / "missing.pt", model)
 

@@ -21,7 +21,7 @@ from tqdm import tqdm
 from riskland.errors import RisklandError
 from riskland.perception.data import LabelledImage, SampleSpec, augment, real_sample
 from riskland.perception.mappings import IGNORE
-from riskland.perception.segmenter import ModelMeta
+from riskland.perception.segmenter import ModelMeta, read_torch_file
 from riskland.perception.train import to_tensors
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 
@@ -108,13 +108,7 @@ def pretrain(config: PretrainConfig, out_path: str | Path, images: list[Labelled
 
 def load_pretrained(path: str | Path, model: UNet) -> None:
     """Copy pretrained weights, all but the head, into `model`; refuse other widths or files."""
-    path = Path(path)
-    if not path.is_file():
-        raise RisklandError(f"{path}: no such pretrained weights file")
-    try:
-        state = torch.load(str(path), map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises many types for a corrupt file
-        raise RisklandError(f"{path}: not a riskland pretrained weights file ({err.__class__.__name__})") from None
+    state = read_torch_file(path, "pretrained weights file")
     if not isinstance(state, dict) or state.get("format") != PRETRAIN_FORMAT:
         raise RisklandError(f"{path}: not a riskland pretrained weights file (written by riskland pretrain)")
     if tuple(state["widths"]) != model.widths:

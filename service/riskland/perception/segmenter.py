@@ -86,15 +86,20 @@ class Classifier(torch.nn.Module):
         return self.model((blob - self.mean) / self.std).argmax(1).to(torch.uint8)
 
 
-def load_model(path: str | Path) -> tuple[UNet, ModelMeta]:
-    """The trainable network and its metadata from a riskland checkpoint."""
+def read_torch_file(path: str | Path, what: str = "model file") -> object:
+    """The tensors and plain data `torch.save` wrote to `path`, or a ModelError naming the file."""
     path = Path(path)
     if not path.is_file():
-        raise ModelError(f"{path}: no such model file")
+        raise ModelError(f"{path}: no such {what}")
     try:
-        checkpoint = torch.load(str(path), map_location="cpu", weights_only=True)
+        return torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises many types for a damaged file
-        raise ModelError(f"{path}: not a readable model file ({type(err).__name__}: {str(err).splitlines()[0][:200]})") from None
+        raise ModelError(f"{path}: not a readable {what} ({type(err).__name__}: {str(err).splitlines()[0][:200]})") from None
+
+
+def load_model(path: str | Path) -> tuple[UNet, ModelMeta]:
+    """The trainable network and its metadata from a riskland checkpoint."""
+    checkpoint = read_torch_file(path)
     if not isinstance(checkpoint, dict) or "state_dict" not in checkpoint or "meta" not in checkpoint:
         raise ModelError(f"{path}: not a riskland model (no state_dict with metadata)")
     meta = ModelMeta.from_dict(checkpoint["meta"], str(path))
