@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 from riskland.cli import main
 from riskland.errors import RisklandError
 from riskland.perception.classes import Cls
-from riskland.perception.data import SampleSpec, real_sample
-from riskland.perception.pretrain import PretrainConfig, inpainting_loss, load_pretrained, load_unlabelled, patch_mask, pretrain
+from riskland.perception.data import SampleSpec, load_unlabelled, real_sample
+from riskland.perception.pretrain import PretrainConfig, inpainting_loss, load_pretrained, patch_mask, pretrain
 from riskland.perception.segmenter import ModelMeta
 from riskland.perception.train import to_tensors
 from riskland.perception.unet import UNet

@@ -169,7 +169,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _unlabelled(specs: list[str]) -> list:
     """The images of every `FOLDER:METRES_PER_PIXEL` given to --images."""
-    from riskland.perception.pretrain import load_unlabelled
+    from riskland.perception.data import load_unlabelled
 
     images = []
     for spec in specs:

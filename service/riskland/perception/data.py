@@ -125,6 +125,22 @@ def load_image_mask_folder(root: str | Path, encoding: str, metres_per_pixel: fl
     return pairs
 
 
+def load_unlabelled(folder: str | Path, metres_per_pixel: float) -> list[LabelledImage]:
+    """Every image in `folder`, at one ground scale, with no labels (all IGNORE)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise RisklandError(f"{folder}: no such folder")
+    images = []
+    for path in sorted(p for p in folder.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES):
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if image is None:
+            raise RisklandError(f"cannot read {path}")
+        images.append(LabelledImage(f"{folder.name}/{path.stem}", image, np.full(image.shape[:2], IGNORE, np.uint8), metres_per_pixel))
+    if not images:
+        raise RisklandError(f"{folder}: no images")
+    return images
+
+
 @dataclass(frozen=True)
 class SampleSpec:
     input_hw: tuple[int, int] = (192, 320)

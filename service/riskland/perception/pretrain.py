@@ -13,20 +13,17 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 from tqdm import tqdm
 
 from riskland.errors import RisklandError
 from riskland.perception.data import LabelledImage, SampleSpec, augment, real_sample
-from riskland.perception.mappings import IGNORE
 from riskland.perception.segmenter import ModelMeta, read_torch_file
 from riskland.perception.train import to_tensors
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 
 PRETRAIN_FORMAT = "riskland-pretrain/1"
-_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
 
 
 @dataclass(frozen=True)
@@ -41,22 +38,6 @@ class PretrainConfig:
     mask_share: float = 0.5
     seed: int = 0
     threads: int = 2
-
-
-def load_unlabelled(folder: str | Path, metres_per_pixel: float) -> list[LabelledImage]:
-    """Every image in `folder`, at one ground scale, with no labels (all IGNORE)."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise RisklandError(f"{folder}: no such folder")
-    images = []
-    for path in sorted(p for p in folder.iterdir() if p.suffix.lower() in _SUFFIXES):
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if image is None:
-            raise RisklandError(f"cannot read {path}")
-        images.append(LabelledImage(f"{folder.name}/{path.stem}", image, np.full(image.shape[:2], IGNORE, np.uint8), metres_per_pixel))
-    if not images:
-        raise RisklandError(f"{folder}: no images")
-    return images
 
 
 def patch_mask(batch: int, hw: tuple[int, int], patch_px: int, share: float, rng: np.random.Generator) -> torch.Tensor:
