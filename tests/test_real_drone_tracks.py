@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from riskland.camera.scene_camera import SceneCamera
+from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.scene import load_scene
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import Cls

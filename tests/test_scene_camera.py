@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from riskland.camera.scene_camera import SceneCamera
+from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.scene import Scene, metres_per_pixel_from_altitude
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import NO_GROUND, Cls

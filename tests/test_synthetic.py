@@ -1,7 +1,7 @@
 import cv2
 import numpy as np
 
-from riskland.camera.scene_camera import SceneCamera
+from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import Cls

@@ -1,1 +1,1 @@
-"""Camera sources. The scene camera renders views of an emulated scene."""
+"""The daemon's frame sources: where flight frames come from. Emulation renders its own views."""

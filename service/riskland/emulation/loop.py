@@ -15,7 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
-from riskland.camera.scene_camera import SceneCamera, SceneView
+from riskland.emulation.scene_camera import SceneCamera, SceneView
 from riskland.config import Config
 from riskland.control.lander import Lander, LanderDecision, LanderInput, RiskFrame, State
 from riskland.emulation.baseline import UncontrolledLander

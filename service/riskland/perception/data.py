@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from riskland.camera.scene_camera import SceneCamera
+from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose

@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from riskland.camera.scene_camera import SceneView
+from riskland.emulation.scene_camera import SceneView
 from riskland.perception.classes import load_risk_table, risk_lut
 
 
