@@ -43,6 +43,15 @@ def test_a_partial_file_overrides_only_what_it_names(tmp_path: Path) -> None:
         ({"memory": 5}, "memory", "table"),
         ({"lander": {"ceiling_m": 1.0}}, "lander.ceiling_m", "final_altitude_m"),
         ({"expansion": {"dilation_low_m": 3.0}}, "expansion.dilation_low_m", "shrinks"),
+        ({"triggers": {"accept_system_ids": 255}}, "triggers.accept_system_ids", "array"),
+        ({"triggers": {"accept_system_ids": [255, 0]}}, "triggers.accept_system_ids[1]", "≥ 1"),
+        ({"triggers": {"accept_system_ids": [255, "gcs"]}}, "triggers.accept_system_ids[1]", "integer"),
+        ({"camera": {"origin_ne_m": [1.0]}}, "camera.origin_ne_m", "2 values"),
+        ({"camera": {"source": "usb"}}, "camera.source", "one of scene"),
+        ({"link": {"component_id": 195}}, "link.setpoint_component_id", "differ"),
+        ({"triggers": {"signing_key": "beef"}}, "triggers.signing_key", "64 hex digits"),
+        ({"triggers": {"statustext_regex": "(unclosed"}}, "triggers.statustext_regex", "regular expression"),
+        ({"vehicle": {"min_thrust": 0.95}}, "vehicle.min_thrust", "below"),
     ],
 )
 def test_a_bad_value_is_refused_naming_the_key(data: dict, key: str, words: str) -> None:
@@ -50,6 +59,17 @@ def test_a_bad_value_is_refused_naming_the_key(data: dict, key: str, words: str)
         config_from_dict(data, "site.toml")
     assert str(err.value).startswith(f"site.toml: {key}")
     assert words in str(err.value)
+
+
+def test_arrays_load_as_tuples_of_their_element_type() -> None:
+    config = config_from_dict({"triggers": {"accept_system_ids": [255, 10]}, "camera": {"origin_ne_m": [12, -3.5]}})
+    assert config.triggers.accept_system_ids == (255, 10)
+    assert config.camera.origin_ne_m == (12.0, -3.5) and isinstance(config.camera.origin_ne_m[0], float)
+
+
+def test_the_shipped_sitl_configurations_are_valid() -> None:
+    for path in sorted((Path(__file__).resolve().parents[1] / "sitl_configs").glob("*/*.toml")):
+        load_config(path)
 
 
 def test_a_file_that_is_not_toml_names_the_file(tmp_path: Path) -> None:

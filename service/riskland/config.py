@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import Any, get_args, get_origin, get_type_hints
 
 from riskland.errors import ConfigError
 
@@ -42,6 +43,17 @@ class CameraConfig:
         "body",
         "'body': fixed to the airframe, tilts with it. 'gimbal': held nadir, turns with yaw only.",
         choices=("body", "gimbal"),
+    )
+    source: str = param(
+        "scene",
+        "Where `riskland serve` gets its frames: 'scene' renders camera.scene at the pose the autopilot reports "
+        "(SITL has no camera of its own).",
+        choices=("scene",),
+    )
+    scene: str = param("builtin", "The scene of the 'scene' source: 'builtin' (the synthetic block, seeded by camera.seed) or a scene manifest.")
+    seed: int = param(0, "Seed of the built-in scene.", lo=0)
+    origin_ne_m: tuple[float, float] = param(
+        (0.0, 0.0), "Where the scene's centre lies in the autopilot's local NED frame (north, east); its EKF origin by default."
     )
 
 
@@ -151,6 +163,63 @@ class PerceptionConfig:
 
 
 @dataclass(frozen=True)
+class LinkConfig:
+    url: str = param(
+        "udpin://127.0.0.1:14540",
+        "The autopilot link: tcp://HOST:PORT (ArduPilot SITL), udpin://HOST:PORT (PX4's onboard link), "
+        "udpout://HOST:PORT or serial:///dev/DEVICE:BAUD.",
+    )
+    system_id: int = param(1, "The companion's MAVLink system id: normally the vehicle's own.", lo=1, hi=255)
+    component_id: int = param(191, "The companion's component id, the one a ground station addresses its trigger to (191: onboard computer).", lo=1, hi=255)
+    setpoint_component_id: int = param(195, "Component id of the MAVSDK core that streams the setpoints; not component_id.", lo=1, hi=255)
+    autopilot_system_id: int = param(1, "System id of the autopilot to follow and take over.", lo=1, hi=255)
+    connect_timeout_s: float = param(30.0, "How long `serve` waits at start for the autopilot's first HEARTBEAT.", lo=0.0, lo_open=True)
+    telemetry_rate_hz: float = param(30.0, "Rate asked of the autopilot for position and attitude.", lo=2.0, hi=200.0)
+
+
+@dataclass(frozen=True)
+class TriggerConfig:
+    command: int = param(31010, "COMMAND_LONG id that triggers the emergency landing (MAV_CMD_USER_1).", lo=0, hi=65535)
+    cancel_command: int = param(31011, "COMMAND_LONG id that cancels it and hands back (MAV_CMD_USER_2).", lo=0, hi=65535)
+    accept_system_ids: tuple[int, ...] = param((255,), "System ids whose commands count, besides the autopilot's (255: the usual ground station).", lo=1, hi=255)
+    heartbeat_critical: bool = param(True, "Trigger on the autopilot's HEARTBEAT system_status CRITICAL or EMERGENCY (its failsafes).")
+    battery_critical: bool = param(True, "Trigger on BATTERY_STATUS charge_state CRITICAL or EMERGENCY.")
+    battery_remaining_pct: int = param(0, "Also trigger at or below this remaining charge (%); 0 disables.", lo=0, hi=100)
+    statustext: bool = param(True, "Trigger on STATUSTEXT of severity CRITICAL or worse.")
+    statustext_regex: str = param("", "Only STATUSTEXT matching this regular expression triggers; empty for any.")
+    land_or_rtl: bool = param(False, "Trigger when the autopilot enters LAND or RTL by itself.")
+    debounce_samples: int = param(2, "A failsafe state must show in this many messages in a row (commands and texts act at once).", lo=1, hi=100)
+    min_altitude_m: float = param(5.0, "No takeover below this altitude: the vehicle must also be armed and in the air.", lo=0.0)
+    signing_key: str = param("", "MAVLink 2 signing: 64 hex digits; when set, only signed commands count. Empty: off.")
+
+
+@dataclass(frozen=True)
+class ServiceConfig:
+    control_rate_hz: float = param(30.0, "Rate of the control loop, independent of inference.", lo=5.0, hi=200.0)
+    perception_rate_hz: float = param(15.0, "Most frames segmented per second during the emergency.", lo=1.0, hi=100.0)
+    stall_timeout_s: float = param(
+        0.5, "The watchdog hands back when the control loop, in control, has not stepped for this long (MAVSDK would hold the last setpoint).", lo=0.0, lo_open=True
+    )
+    status_interval_s: float = param(10.0, "Seconds between status lines in STANDBY.", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class LogConfig:
+    dir: str = param("riskland-logs", "Folder for the flight logs (JSON lines) and one landing-<UTC time>.json per emergency.")
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    ardupilot_climb_up_m_s: float = param(2.5, "ArduCopter's climb at full thrust in GUIDED (WP_SPD_UP); read from the autopilot when it answers.", lo=0.0, lo_open=True)
+    ardupilot_climb_down_m_s: float = param(1.5, "ArduCopter's sink at zero thrust in GUIDED (WP_SPD_DN); read from the autopilot when it answers.", lo=0.0, lo_open=True)
+    px4_hover_thrust: float = param(0.5, "PX4's hover thrust (MPC_THR_HOVER), where the climb loop starts; read from the autopilot when it answers.", lo=0.05, hi=0.95)
+    px4_climb_kp: float = param(0.1, "PX4 climb loop: thrust per m/s of climb-rate error.", lo=0.0)
+    px4_climb_ki: float = param(0.05, "PX4 climb loop: thrust per metre of integrated climb-rate error (learns the true hover thrust).", lo=0.0)
+    min_thrust: float = param(0.1, "Least thrust sent to PX4.", lo=0.0, hi=1.0)
+    max_thrust: float = param(0.9, "Most thrust sent to PX4.", lo=0.0, hi=1.0)
+
+
+@dataclass(frozen=True)
 class Config:
     camera: CameraConfig = field(default_factory=CameraConfig)
     memory: MemoryConfig = field(default_factory=MemoryConfig)
@@ -162,9 +231,26 @@ class Config:
     descent: DescentConfig = field(default_factory=DescentConfig)
     lander: LanderConfig = field(default_factory=LanderConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    link: LinkConfig = field(default_factory=LinkConfig)
+    triggers: TriggerConfig = field(default_factory=TriggerConfig)
+    service: ServiceConfig = field(default_factory=ServiceConfig)
+    log: LogConfig = field(default_factory=LogConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+
+
+def _check_tuple(key: str, value: Any, kind: Any, meta: dict[str, Any]) -> tuple:
+    """A TOML array for a `tuple[T, ...]` (any length) or `tuple[T, T]` (that length) field."""
+    args = get_args(kind)
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{key}: expected an array, got {value!r}")
+    if args[-1] is not Ellipsis and len(value) != len(args):
+        raise ConfigError(f"{key}: expected {len(args)} values, got {len(value)}")
+    return tuple(_check_value(f"{key}[{i}]", v, args[0], meta) for i, v in enumerate(value))
 
 
 def _check_value(key: str, value: Any, kind: type, meta: dict[str, Any]) -> Any:
+    if get_origin(kind) is tuple:
+        return _check_tuple(key, value, kind, meta)
     if kind is bool or isinstance(value, bool):
         if kind is not bool or not isinstance(value, bool):
             raise ConfigError(f"{key}: expected {kind.__name__}, got {value!r}")
@@ -216,6 +302,17 @@ def _cross_checks(config: Config) -> None:
         raise ConfigError("lander.ceiling_m: must be above lander.final_altitude_m")
     if ex.dilation_low_m > ex.dilation_high_m:
         raise ConfigError("expansion.dilation_low_m: must not exceed expansion.dilation_high_m (k_d shrinks as the vehicle descends)")
+    if config.link.setpoint_component_id == config.link.component_id:
+        raise ConfigError("link.setpoint_component_id: must differ from link.component_id (MAVSDK keeps what is addressed to itself)")
+    if config.vehicle.min_thrust >= config.vehicle.max_thrust:
+        raise ConfigError("vehicle.min_thrust: must be below vehicle.max_thrust")
+    key = config.triggers.signing_key
+    if key and not re.fullmatch(r"[0-9a-fA-F]{64}", key):
+        raise ConfigError("triggers.signing_key: must be 64 hex digits (32 bytes), or empty")
+    try:
+        re.compile(config.triggers.statustext_regex)
+    except re.error as err:
+        raise ConfigError(f"triggers.statustext_regex: not a regular expression ({err})") from None
 
 
 def config_from_dict(data: dict[str, Any], source: str = "config") -> Config:
@@ -254,6 +351,8 @@ def load_config(path: str | Path | None) -> Config:
 
 
 def _toml_value(value: Any) -> str:
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, str):
         return f'"{value}"'
     if isinstance(value, bool):
