@@ -24,10 +24,13 @@ class Telemetry(PoseValues):
     t: float
     mode: FlightMode = FlightMode.OTHER
     landed: bool = False
+    velocity_ned_m_s: tuple[float, float, float] | None = None  # None: the source reports none
 
     def problem(self) -> str | None:
         """Why this sample is unusable, naming the field; None when it is fine."""
         name = "t" if not (isinstance(self.t, (int, float)) and math.isfinite(self.t)) else self.non_finite_field()
+        if name is None and self.velocity_ned_m_s is not None and not all(math.isfinite(v) for v in self.velocity_ned_m_s):
+            name = "velocity_ned_m_s"
         return None if name is None else f"telemetry.{name} is {getattr(self, name)!r}"
 
     def pose(self) -> Pose:
@@ -36,3 +39,8 @@ class Telemetry(PoseValues):
     @property
     def altitude_m(self) -> float:
         return -self.down_m
+
+    @property
+    def climb_m_s(self) -> float:
+        """Vertical speed, up-positive; 0 when the source reports no velocity."""
+        return -self.velocity_ned_m_s[2] if self.velocity_ned_m_s is not None else 0.0

@@ -1,0 +1,155 @@
+"""The tracker: autopilot messages in, the core's Telemetry records and interpolated poses out."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from mavlink_messages import Sender, heartbeat
+from riskland.telemetry import FlightMode
+from riskland.vehicle.dialect import Autopilot
+from riskland.vehicle.telemetry import TelemetryTracker
+
+AUTOPILOT = Sender(1, 1)
+
+
+def position(send: Sender, x: float = 0.0, y: float = 0.0, z: float = -40.0, vz: float = 0.0):
+    return send("local_position_ned", time_boot_ms=0, x=x, y=y, z=z, vx=0.0, vy=0.0, vz=vz)
+
+
+def attitude(send: Sender, roll: float = 0.0, pitch: float = 0.0, yaw: float = 0.0):
+    return send("attitude", time_boot_ms=0, roll=roll, pitch=pitch, yaw=yaw, rollspeed=0, pitchspeed=0, yawspeed=0)
+
+
+def flying(tracker: TelemetryTracker, t: float = 0.0, **kwargs: float) -> None:
+    tracker.feed(heartbeat(AUTOPILOT), t)
+    tracker.feed(position(AUTOPILOT, **kwargs), t)
+    tracker.feed(attitude(AUTOPILOT), t)
+
+
+def test_heartbeat_position_and_attitude_make_one_record() -> None:
+    tracker = TelemetryTracker(1)
+    assert tracker.latest() is None
+    tracker.feed(heartbeat(AUTOPILOT, custom_mode=0x00060000), 1.0)
+    tracker.feed(position(AUTOPILOT, x=3.0, y=-4.0, z=-40.0, vz=-1.5), 1.0)
+    tracker.feed(attitude(AUTOPILOT, roll=0.1, yaw=2.0), 1.2)
+    t = tracker.latest()
+    assert (t.north_m, t.east_m, t.altitude_m) == (3.0, -4.0, 40.0)
+    assert t.roll_rad == pytest.approx(0.1) and t.yaw_rad == pytest.approx(2.0) and t.climb_m_s == 1.5
+    assert t.mode is FlightMode.OFFBOARD and not t.landed
+    assert t.t == 1.0  # the older half: a stopped stream shows as stale, not fresh
+    assert tracker.status.autopilot is Autopilot.PX4 and tracker.status.armed
+
+
+def test_non_finite_samples_are_refused_named_and_never_used() -> None:
+    tracker = TelemetryTracker(1)
+    flying(tracker, 0.0, z=-40.0)
+    problem = tracker.feed(position(AUTOPILOT, z=math.nan), 0.1)
+    assert "LOCAL_POSITION_NED" in problem and tracker.rejected == 1
+    assert tracker.feed(attitude(AUTOPILOT, yaw=math.inf), 0.1).startswith("ATTITUDE")
+    assert tracker.latest().altitude_m == 40.0 and tracker.latest().t == 0.0
+
+
+def test_only_the_autopilots_own_messages_count() -> None:
+    tracker = TelemetryTracker(1)
+    flying(tracker, 0.0)
+    tracker.feed(position(Sender(1, 191), z=-5.0), 0.1)  # another component of the same system
+    tracker.feed(position(Sender(2, 1), z=-5.0), 0.1)  # another vehicle
+    assert tracker.latest().altitude_m == 40.0
+
+
+def test_an_unknown_autopilot_is_refused() -> None:
+    tracker = TelemetryTracker(1)
+    assert "does not fly" in tracker.feed(heartbeat(AUTOPILOT, autopilot=8), 0.0)
+    assert tracker.status is None
+
+
+def test_the_ground_plane_is_the_home_altitude() -> None:
+    # PX4's SIH puts its EKF origin 1.4 m above the ground where it armed.
+    tracker = TelemetryTracker(1)
+    flying(tracker, 0.0, z=-38.6)
+    tracker.feed(AUTOPILOT("home_position", latitude=0, longitude=0, altitude=0, x=0.0, y=0.0, z=1.4, q=[1, 0, 0, 0], approach_x=0, approach_y=0, approach_z=0), 0.1)
+    tracker.feed(position(AUTOPILOT, z=-38.6), 0.2)
+    assert tracker.latest().altitude_m == pytest.approx(40.0)
+
+
+def test_landed_is_on_the_ground_or_disarmed() -> None:
+    tracker = TelemetryTracker(1)
+    flying(tracker)
+    tracker.feed(AUTOPILOT("extended_sys_state", vtol_state=0, landed_state=2), 0.1)
+    assert not tracker.latest().landed and tracker.status.in_air
+    tracker.feed(AUTOPILOT("extended_sys_state", vtol_state=0, landed_state=1), 0.2)
+    assert tracker.latest().landed and not tracker.status.in_air
+    tracker.feed(AUTOPILOT("extended_sys_state", vtol_state=0, landed_state=4), 0.3)  # ArduCopter: LANDING until the disarm
+    tracker.feed(heartbeat(AUTOPILOT, armed=False), 0.4)
+    assert tracker.latest().landed
+
+
+def test_current_mode_updates_the_mode_between_heartbeats() -> None:
+    tracker = TelemetryTracker(1)
+    flying(tracker)
+    tracker.feed(AUTOPILOT("current_mode", standard_mode=0, custom_mode=0x00060000, intended_custom_mode=0x00060000), 0.1)
+    assert tracker.status.mode.name == "OFFBOARD" and tracker.latest().mode is FlightMode.OFFBOARD
+
+
+def test_battery_status_is_kept_with_the_heartbeat() -> None:
+    tracker = TelemetryTracker(1)
+    flying(tracker)
+    tracker.feed(AUTOPILOT("battery_status", id=0, battery_function=0, type=0, temperature=0, voltages=[12000] + [65535] * 9, current_battery=-1,
+                           current_consumed=-1, energy_consumed=-1, battery_remaining=23, time_remaining=0, charge_state=3), 0.1)
+    tracker.feed(heartbeat(AUTOPILOT), 0.2)
+    assert (tracker.status.battery_remaining_pct, tracker.status.battery_charge_state) == (23, 3)
+
+
+@pytest.mark.parametrize(
+    "setup, words",
+    [
+        (lambda tr: None, "no HEARTBEAT"),
+        (lambda tr: tr.feed(heartbeat(AUTOPILOT, armed=False), 0.0), "not armed"),
+        (lambda tr: (flying(tr), tr.feed(AUTOPILOT("extended_sys_state", vtol_state=0, landed_state=1), 0.0)), "on the ground"),
+        (lambda tr: tr.feed(heartbeat(AUTOPILOT), 0.0), "no position"),
+        (lambda tr: flying(tr, 0.0, z=-3.0), "below the 5 m minimum"),
+        (lambda tr: flying(tr, -2.0), "s old"),
+    ],
+)
+def test_a_takeover_is_refused_with_the_reason(setup, words: str) -> None:
+    tracker = TelemetryTracker(1)
+    setup(tracker)
+    assert words in tracker.takeover_refusal(0.0, 5.0, 0.5)
+
+
+def test_a_takeover_is_allowed_armed_in_the_air_and_high_enough() -> None:
+    tracker = TelemetryTracker(1)
+    flying(tracker, 0.0, z=-40.0)
+    assert tracker.takeover_refusal(0.1, 5.0, 0.5) is None
+
+
+@given(
+    st.floats(-50, 50), st.floats(-5, 5), st.floats(-math.pi, math.pi), st.floats(-1.0, 1.0),
+    st.lists(st.floats(0.01, 0.2), min_size=2, max_size=30), st.floats(0.0, 1.0),
+)
+def test_the_pose_at_a_time_between_samples_follows_linear_motion(north0: float, speed: float, yaw0: float, yaw_rate: float, gaps: list[float], where: float) -> None:
+    tracker = TelemetryTracker(1, history_s=100.0)
+    times = [0.0]
+    for g in gaps:
+        times.append(times[-1] + g)
+    for t in times:
+        yaw = math.remainder(yaw0 + yaw_rate * t, 2 * math.pi)  # as the autopilot reports it, wrapped
+        tracker.feed(position(AUTOPILOT, x=north0 + speed * t, z=-30.0), t)
+        tracker.feed(attitude(AUTOPILOT, yaw=yaw), t)
+    t = times[0] + where * (times[-1] - times[0])
+    pose = tracker.pose_at(t)
+    assert pose.north_m == pytest.approx(north0 + speed * t, abs=1e-3)  # float32 on the wire
+    assert math.remainder(pose.yaw_rad - (yaw0 + yaw_rate * t), 2 * math.pi) == pytest.approx(0.0, abs=1e-4)
+    assert tracker.pose_at(times[0] - 0.01) is None  # nothing is invented before the history
+
+
+def test_the_history_is_bounded() -> None:
+    tracker = TelemetryTracker(1, history_s=1.0)
+    for i in range(100):
+        tracker.feed(position(AUTOPILOT, x=float(i)), i * 0.1)
+        tracker.feed(attitude(AUTOPILOT), i * 0.1)
+    assert tracker.pose_at(9.9 - 1.05) is None and tracker.pose_at(9.0).north_m == pytest.approx(90.0)
