@@ -20,6 +20,20 @@ def test_a_flight_log_replays_as_the_same_decisions(tmp_path: Path) -> None:
     assert any(d.frame is not None and d.frame.alternatives for d in replayed)
 
 
+def test_a_daemons_flight_log_replays_its_decisions_between_other_records(tmp_path: Path) -> None:
+    field, grid = ring_field((3.0, 2.0), size_m=60.0)
+    decisions = fly(Config(), PointMass(0.0, 0.0, 10.0), field, grid, t_max_s=0.5)
+    path = tmp_path / "flight.jsonl"
+    with DecisionLog(path) as log:
+        for i, decision in enumerate(decisions):
+            log.write_record({"kind": "telemetry", "t": decision.t, "north_m": float(i)})
+            log.write(decision)
+        log.write_record({"kind": "event", "what": "stopped", "inf": float("inf")})
+        log.sync()
+    assert list(read_decisions(path)) == decisions
+    assert path.read_text().count("\n") == 2 * len(decisions) + 1
+
+
 def test_a_damaged_log_names_the_file_and_line(tmp_path: Path) -> None:
     field, grid = ring_field((3.0, 2.0), size_m=60.0)
     decisions = fly(Config(), PointMass(0.0, 0.0, 10.0), field, grid, t_max_s=0.2)

@@ -253,6 +253,34 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_serve(args: argparse.Namespace) -> int:
+    import asyncio
+    import logging
+    import os
+
+    from riskland.daemon import Daemon
+
+    config = load_config(args.config)
+    # journald stamps each line itself; a terminal gets the time from us.
+    stamp = "" if os.environ.get("JOURNAL_STREAM") else "%(asctime)s "
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format=stamp + "%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    asyncio.run(Daemon(config).run())
+    return 0
+
+
+def _cmd_trigger(args: argparse.Namespace) -> int:
+    from riskland.vehicle.ground_station import MAV_RESULT, send_command
+
+    try:
+        system, component = (int(v) for v in args.target.split("/"))
+    except ValueError:
+        raise RisklandError(f"--target: expected SYSTEM/COMPONENT, got {args.target!r}") from None
+    command = args.command if args.command is not None else 31011 if args.cancel else 31010
+    result = send_command(args.url, command, (system, component), args.system, args.timeout)
+    print(f"command {command} to {system}/{component}: {MAV_RESULT.get(result, result)}")
+    return 0 if result == 0 else 1
+
+
 def _cmd_config(args: argparse.Namespace) -> int:
     if args.check:
         load_config(args.check)
@@ -360,6 +388,20 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--json", metavar="OUT.json", help="also write every score here")
     evaluate.add_argument("--threads", type=int, default=2)
     evaluate.set_defaults(func=_cmd_evaluate)
+
+    serve = sub.add_parser("serve", help="the companion service: take over on a failsafe and land, over MAVLink")
+    serve.add_argument("--config", help="TOML configuration: [link], [camera], [triggers], [log] and the method's sections (default: built-in defaults)")
+    serve.add_argument("--verbose", action="store_true", help="debug-level log lines")
+    serve.set_defaults(func=_cmd_serve)
+
+    trigger = sub.add_parser("trigger", help="send riskland its trigger (or --cancel) as a ground station would, and print its answer")
+    trigger.add_argument("--url", default="udpin://127.0.0.1:14550", help="the ground station's link (default udpin://127.0.0.1:14550; ArduPilot SITL: tcp://127.0.0.1:5763)")
+    trigger.add_argument("--cancel", action="store_true", help="send the cancel command (31011) instead")
+    trigger.add_argument("--command", type=int, help="another command id (as configured in [triggers])")
+    trigger.add_argument("--target", default="1/191", help="the companion's SYSTEM/COMPONENT (default 1/191)")
+    trigger.add_argument("--system", type=int, default=255, help="the system id to send as (default 255, the usual ground station)")
+    trigger.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for a HEARTBEAT, then for the answer (default 5)")
+    trigger.set_defaults(func=_cmd_trigger)
 
     config = sub.add_parser("config", help="print the documented default configuration, or check a file")
     config.add_argument("--check", metavar="FILE", help="validate FILE and report the first key at fault")

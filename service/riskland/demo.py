@@ -13,19 +13,15 @@ from pathlib import Path
 
 import cv2
 import imageio_ffmpeg
-import matplotlib
+import numpy as np
+from tqdm import tqdm
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-from tqdm import tqdm  # noqa: E402
-
-from riskland.config import Config  # noqa: E402
-from riskland.emulation.loop import FlightConfig, FlightStep, LandingResult, Segmenter, fly_landing  # noqa: E402
-from riskland.emulation.scene import Scene  # noqa: E402
-from riskland.geometry import CameraModel, Pose  # noqa: E402
-from riskland.overlay import STRIP_PX, draw_decision  # noqa: E402
+from riskland.config import Config
+from riskland.emulation.loop import FlightConfig, FlightStep, LandingResult, Segmenter, fly_landing
+from riskland.emulation.scene import Scene
+from riskland.geometry import CameraModel, Pose
+from riskland.overlay import STRIP_PX, draw_decision
+from riskland.trajectory_plot import plot_trajectory
 
 
 @dataclass(frozen=True)
@@ -68,44 +64,6 @@ class VideoWriter:
 def _pad_to_16(frame: np.ndarray) -> np.ndarray:
     h, w = frame.shape[:2]
     return cv2.copyMakeBorder(frame, 0, -h % 16, 0, -w % 16, cv2.BORDER_CONSTANT, value=(0, 0, 0))
-
-
-def plot_trajectory(scene: Scene, result: LandingResult, path: Path, title: str) -> None:
-    """The path over the scene, coloured by altitude, with the start and touchdown marked."""
-    traj = result.trajectory
-    north, east, alt = traj[:, 1], traj[:, 2], traj[:, 3]
-    margin = 25.0
-    n0, n1 = north.min() - margin, north.max() + margin
-    e0, e1 = east.min() - margin, east.max() + margin
-    grid = scene.grid
-    (c0, r0), (c1, r1) = grid.to_cell(np.array([n1, e0])), grid.to_cell(np.array([n0, e1]))
-    h, w = scene.shape_px
-    r0, r1 = int(np.clip(r0, 0, h - 1)), int(np.clip(r1, 1, h))
-    c0, c1 = int(np.clip(c0, 0, w - 1)), int(np.clip(c1, 1, w))
-    crop = cv2.cvtColor(scene.image_at(0.0)[r0:r1, c0:c1], cv2.COLOR_BGR2RGB)
-    (top, left), (bottom, right) = grid.to_ground(np.array([c0 - 0.5, r0 - 0.5])), grid.to_ground(np.array([c1 - 0.5, r1 - 0.5]))
-
-    fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
-    ax.imshow(crop, extent=(left, right, bottom, top))
-    points = np.stack([east, north], axis=1)
-    segments = np.stack([points[:-1], points[1:]], axis=1)
-    line = LineCollection(segments, cmap="plasma", linewidths=2.5)
-    line.set_array(alt[:-1])
-    ax.add_collection(line)
-    fig.colorbar(line, ax=ax, fraction=0.046, pad=0.04, label="altitude (m)")
-    ax.plot(east[0], north[0], "o", color="white", markeredgecolor="black", markersize=9, label="failsafe")
-    if result.touchdown_ne is not None:
-        colour = {True: "lime", False: "red", None: "white"}[result.success]
-        ax.plot(result.touchdown_ne[1], result.touchdown_ne[0], "*", color=colour, markeredgecolor="black", markersize=18, label="touchdown")
-    ax.set_xlim(left, right)
-    ax.set_ylim(bottom, top)
-    ax.set_xlabel("east (m)")
-    ax.set_ylabel("north (m)")
-    ax.set_title(title, fontsize=10)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
 
 
 def run_demo(
@@ -156,5 +114,5 @@ def run_demo(
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     verdict = {True: "success", False: "FAILED", None: "no labels to judge by"}[result.success]
     title = f"{scene.name}: {verdict}, {result.time_s or float('nan'):.1f} s, nearest hazard {result.nearest_hazard_m if result.nearest_hazard_m is not None else float('inf'):.1f} m"
-    plot_trajectory(scene, result, out_dir / "trajectory.png", title)
+    plot_trajectory(scene, result.trajectory, result.touchdown_ne, result.success, out_dir / "trajectory.png", title)
     return DemoOutputs(out_dir / "landing.mp4", out_dir / "trajectory.png", out_dir / "summary.json", result)

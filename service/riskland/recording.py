@@ -1,12 +1,15 @@
 """Decision records as JSON lines: one line per lander step, readable back into records.
 
-This is shell code (it writes files); the core only returns the records.
+A flight log may hold other records between them (telemetry, the daemon's events), each with
+its own `kind`; `read_decisions` replays only the decisions. This is shell code (it writes
+files); the core only returns the records.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from collections.abc import Iterator
 from enum import Enum
 from pathlib import Path
@@ -22,22 +25,24 @@ from riskland.risk.pipeline import FrameAssessment, Spot
 SCHEMA_VERSION = 1
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
+    """A record (dataclasses, enums, numpy scalars) as JSON-ready values."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, Enum):
         return value.value
     if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain(v) for v in value]
     if isinstance(value, np.generic):
         return value.item()
     return value
 
 
 def decision_to_dict(decision: LanderDecision) -> dict[str, Any]:
-    return {"schema": SCHEMA_VERSION, **_plain(decision)}
+    return {"schema": SCHEMA_VERSION, "kind": "decision", **plain(decision)}
+
 
 
 def _tuple_or_none(value: Any) -> tuple | None:
@@ -60,7 +65,7 @@ def _frame_from_dict(data: dict[str, Any] | None) -> FrameAssessment | None:
 
 
 def decision_from_dict(data: dict[str, Any]) -> LanderDecision:
-    fields = {k: v for k, v in data.items() if k != "schema"}
+    fields = {k: v for k, v in data.items() if k not in ("schema", "kind")}
     return LanderDecision(
         **{
             **fields,
@@ -76,7 +81,8 @@ def decision_from_dict(data: dict[str, Any]) -> LanderDecision:
 
 
 class DecisionLog:
-    """Appends decisions to a JSON-lines file, flushing each line so a crash loses nothing."""
+    """Appends decisions (and other records) to a JSON-lines file, flushing each line so a crash
+    of the process loses nothing; `sync` also gets them past a power cut."""
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -84,8 +90,15 @@ class DecisionLog:
         self._file: IO[str] = self.path.open("a", encoding="utf-8")
 
     def write(self, decision: LanderDecision) -> None:
-        self._file.write(json.dumps(decision_to_dict(decision), separators=(",", ":")) + "\n")
+        self.write_record(decision_to_dict(decision))
+
+    def write_record(self, record: dict[str, Any]) -> None:
+        """One line; a record other than a decision carries its own `kind`."""
+        self._file.write(json.dumps(record, separators=(",", ":"), default=plain) + "\n")
         self._file.flush()
+
+    def sync(self) -> None:
+        os.fsync(self._file.fileno())
 
     def close(self) -> None:
         self._file.close()
@@ -106,6 +119,8 @@ def read_decisions(path: str | Path) -> Iterator[LanderDecision]:
                 continue
             try:
                 data = json.loads(line)
+                if data.get("kind", "decision") != "decision":
+                    continue
                 if data.get("schema") != SCHEMA_VERSION:
                     raise ValueError(f"schema {data.get('schema')!r}, expected {SCHEMA_VERSION}")
                 yield decision_from_dict(data)

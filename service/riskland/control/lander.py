@@ -109,7 +109,7 @@ CONTROLLING = frozenset({State.TAKEOVER, State.SEARCH, State.DESCEND})
 """States in which riskland holds (or is taking) offboard control and streams setpoints."""
 TERMINAL = frozenset(s for s, out in TRANSITIONS.items() if not out)
 
-_MODE_COMMAND = {"land": Command.LAND, "hold": Command.HOLD}
+MODE_COMMAND = {"land": Command.LAND, "hold": Command.HOLD}
 
 
 def mermaid_diagram() -> str:
@@ -255,9 +255,9 @@ class Lander:
         if target is State.TOUCHDOWN:
             return Command.LAND
         if target is State.ABORT:
-            return _MODE_COMMAND[lc.abort_mode]
+            return MODE_COMMAND[lc.abort_mode]
         if target is State.HANDBACK:
-            return Command.RELEASE if event is Event.PILOT_TAKEOVER else _MODE_COMMAND[lc.cancel_mode]
+            return Command.RELEASE if event is Event.PILOT_TAKEOVER else MODE_COMMAND[lc.cancel_mode]
         return Command.NONE
 
     # -- control ------------------------------------------------------------------------------

@@ -1,0 +1,53 @@
+"""A camera for vehicles that have none: a scene rendered at the pose the autopilot reports.
+
+SITL simulates no camera (PX4's SIH, ArduPilot's built-in physics), so `camera.source =
+"scene"` flies riskland over an emulation scene instead: each frame is the view from the
+vehicle's reported pose, and the landing can be judged against the scene's labels. The
+scene's centre lies at `camera.origin_ne_m` in the autopilot's local NED frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from riskland.config import CameraConfig
+from riskland.emulation.scene import Scene, load_scene
+from riskland.emulation.scene_camera import SceneCamera, SceneView
+from riskland.emulation.synthetic import generate_scene
+from riskland.emulation.truth import TouchdownTruth, touchdown_truth
+from riskland.geometry import CameraModel, Pose
+
+
+def open_scene(config: CameraConfig) -> Scene:
+    """The scene `camera.scene` names: the built-in synthetic block, or a manifest."""
+    return generate_scene(config.seed) if config.scene == "builtin" else load_scene(Path(config.scene))
+
+
+class SceneSource:
+    def __init__(self, scene: Scene, camera: CameraModel, origin_ne_m: tuple[float, float]) -> None:
+        self.scene = scene
+        self.camera = SceneCamera(scene, camera)
+        self.origin = np.asarray(origin_ne_m, float)
+
+    def to_scene(self, pose: Pose) -> Pose:
+        """A local NED pose in the scene's frame, whose origin is the scene's centre."""
+        return replace(pose, north_m=pose.north_m - self.origin[0], east_m=pose.east_m - self.origin[1])
+
+    def capture(self, pose: Pose, scene_t: float) -> SceneView:
+        """The frame seen from a local NED pose, with the scene at time `scene_t`."""
+        return self.camera.render(self.to_scene(pose), scene_t)
+
+    def covers(self, north_m: float, east_m: float) -> bool:
+        half_ns, half_ew = (e / 2 for e in self.scene.extent_m)
+        return abs(north_m - self.origin[0]) <= half_ns and abs(east_m - self.origin[1]) <= half_ew
+
+    def truth(self, touchdown_ne: tuple[float, float], scene_t: float, risk_lut: np.ndarray, high_level: int) -> TouchdownTruth | None:
+        """What a touchdown at a local NED point hit in the scene's labels; None without labels."""
+        if self.scene.labels is None or not all(math.isfinite(v) for v in touchdown_ne):
+            return None
+        point = (touchdown_ne[0] - self.origin[0], touchdown_ne[1] - self.origin[1])
+        return touchdown_truth(self.scene, scene_t, point, risk_lut, high_level)

@@ -1,0 +1,411 @@
+"""`riskland serve`: the companion service. It waits in STANDBY beside the autopilot, takes over
+on a failsafe, lands with the core, and hands back when it must.
+
+The asyncio wiring around the pure core:
+- the link (`vehicle/link.py`) hands every MAVLink message to the telemetry tracker and the
+  trigger monitor as it arrives;
+- a fixed-rate control task steps the lander, streams its setpoint through MAVSDK offboard and
+  carries out its commands; it never waits on inference;
+- a perception task renders or grabs a frame and segments it in a worker thread, during the
+  emergency only, and leaves the newest risk frame for the next control step;
+- the companion's HEARTBEAT at 1 Hz, status lines for journald, and a JSON-lines flight log
+  (every decision and telemetry sample of an emergency; events and 1 Hz telemetry otherwise)
+  flushed per line and fsynced every second;
+- a watchdog thread hands back if the control loop stops stepping while in control.
+On SIGTERM or SIGINT it hands back first (`lander.abort_mode`), then exits. After each
+emergency it writes `landing-<UTC time>.json` and returns to STANDBY.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import signal
+import time
+from concurrent.futures import ThreadPoolExecutor
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from riskland.camera.scene_source import SceneSource, open_scene
+from riskland.config import Config
+from riskland.control.lander import MODE_COMMAND, CONTROLLING, TERMINAL, Command, Lander, LanderInput, RiskFrame, State
+from riskland.episode import Episode
+from riskland.errors import RisklandError
+from riskland.geometry import CameraModel, Pose
+from riskland.perception.classes import load_risk_table, risk_lut
+from riskland.perception.segmenter import open_segmenter
+from riskland.recording import DecisionLog, plain
+from riskland.telemetry import Telemetry
+from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, climb_thrust
+from riskland.vehicle.link import AutopilotLink
+from riskland.vehicle.offboard import OffboardCommander
+from riskland.vehicle.telemetry import TelemetryTracker
+from riskland.vehicle.triggers import Action, Trigger, TriggerMonitor
+from riskland.trajectory_plot import plot_trajectory
+from riskland.watchdog import ControlWatchdog
+
+log = logging.getLogger("riskland")
+
+MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
+# SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE and HOME_POSITION as the core and the
+# triggers need them; the mode (MODE_MESSAGE) fast enough to see a pilot's change within a few
+# control steps.
+_MESSAGE_RATES_HZ = {1: 2.0, 147: 2.0, 245: 5.0, 242: 1.0}
+_MODE_RATE_HZ = 10.0
+_ATTITUDE, _LOCAL_POSITION_NED = 30, 32
+
+
+def utc_stamp(wall: float) -> str:
+    return datetime.fromtimestamp(wall, timezone.utc).strftime("%Y%m%dT%H%M%S.%fZ")[:-4] + "Z"
+
+
+def _unused_path(folder: Path, stem: str, suffix: str) -> Path:
+    path, n = folder / f"{stem}{suffix}", 1
+    while path.exists():
+        n += 1
+        path = folder / f"{stem}-{n}{suffix}"
+    return path
+
+
+class Daemon:
+    def __init__(self, config: Config, clock=time.monotonic, wall=time.time) -> None:
+        self.config = config
+        self.clock, self.wall = clock, wall
+        self.camera_model = CameraModel.from_config(config.camera)
+        self.lander = Lander(config, self.camera_model)
+        link = config.link
+        self.tracker = TelemetryTracker(link.autopilot_system_id)
+        self.monitor = TriggerMonitor(config.triggers, link.system_id, link.component_id, link.autopilot_system_id)
+        self.lut = risk_lut(load_risk_table(config.perception.risk_table or None))
+        # Opened before the link, so a bad scene or model is an error before anything flies.
+        self.source = SceneSource(open_scene(config.camera), self.camera_model, config.camera.origin_ne_m)
+        self.segmenter = open_segmenter(config.perception)
+        self.link = AutopilotLink(link, config.triggers.signing_key)
+        self.commander: OffboardCommander | None = None
+        self.episode: Episode | None = None
+        self.log_dir = Path(config.log.dir)
+        self.flight_log: DecisionLog | None = None
+        self.landings: list[Path] = []
+        self._failsafe: Trigger | None = None
+        self._cancel = False
+        self._frame: RiskFrame | None = None
+        self._t0 = clock()
+        self._stop = asyncio.Event()
+        self._stop_reason = ""
+        self._tasks: list[asyncio.Task] = []
+        self._inference = ThreadPoolExecutor(max_workers=1, thread_name_prefix="riskland-inference")
+        self._watchdog = ControlWatchdog(config.service.stall_timeout_s, self._on_stall, clock)
+        self._last_state = self.lander.state
+        self._last_telemetry_record = -1.0
+        self._last_rates_request = -1e9
+
+    # -- lifecycle ----------------------------------------------------------------------------
+    def request_stop(self, reason: str) -> None:
+        if not self._stop.is_set():
+            self._stop_reason = reason
+            log.info("%s: stopping (handing back first if in control)", reason)
+            self._stop.set()
+
+    async def run(self) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.flight_log = DecisionLog(_unused_path(self.log_dir, f"flight-{utc_stamp(self.wall())}", ".jsonl"))
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            with contextlib.suppress(NotImplementedError, RuntimeError):  # not on the main thread
+                loop.add_signal_handler(sig, self.request_stop, sig.name)
+        try:
+            await self._connect()
+            self._event("ready", url=str(self.link.url))
+            self._tasks = [
+                asyncio.create_task(coro, name=name)
+                for name, coro in (
+                    ("control", self._control_loop()),
+                    ("perception", self._perception_loop()),
+                    ("heartbeat", self._heartbeat_loop()),
+                    ("housekeeping", self._housekeeping_loop()),
+                )
+            ]
+            self._watchdog.start()
+            stop = asyncio.create_task(self._stop.wait())
+            done, _ = await asyncio.wait([stop, *self._tasks], return_when=asyncio.FIRST_COMPLETED)
+            for task in done:
+                if task is not stop and task.exception() is not None:
+                    raise task.exception()  # type: ignore[misc]
+        finally:
+            await self._shutdown()
+
+    async def _connect(self) -> None:
+        log.info("connecting to the autopilot on %s", self.link.url)
+        await self.link.open(self._on_message, self.clock)
+        link = self.config.link
+        status = self.tracker.status
+        deadline = self.clock() + 5.0
+        while status is None and self.clock() < deadline:
+            await asyncio.sleep(0.05)
+            status = self.tracker.status
+        if status is None:
+            raise RisklandError(f"{self.link.url}: MAVSDK saw the autopilot, but no HEARTBEAT of a PX4 or ArduPilot autopilot reached riskland")
+        self._request_rates()
+        action, params = self.link.plugins()
+        values = await self._read_params(params, AUTOPILOT_PARAMS[status.autopilot])
+        self.commander = OffboardCommander(self.link.offboard, action, climb_thrust(status.autopilot, self.config.vehicle, values))
+        log.info("connected: %s, system %d, mode %s; climb→thrust from %s", status.autopilot.value, link.autopilot_system_id, status.mode.name, values or "the configuration")
+
+    async def _read_params(self, params: Any, groups: tuple[tuple[str, ...], ...]) -> dict[str, float]:
+        """The first group of parameter names the autopilot knows, one at a time (MAVSDK's
+        parameter client mixes up concurrent answers); {} when it knows none of them."""
+        for names in groups:
+            values: dict[str, float] = {}
+            for name in names:
+                try:
+                    values[name] = await asyncio.wait_for(asyncio.to_thread(params.get_param_float, name), 5.0)
+                except Exception:  # absent in this autopilot version, or no answer in time
+                    break
+            if len(values) == len(names):
+                return values
+        return {}
+
+    async def _shutdown(self) -> None:
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        self._watchdog.stop()
+        state = self.lander.state
+        if state in CONTROLLING and self.commander is not None:
+            command = MODE_COMMAND[self.config.lander.abort_mode]
+            log.warning("%s during %s: handing back to the autopilot (%s) before exit", self._stop_reason or "stopping", state.value, command.value)
+            try:
+                error = await asyncio.wait_for(self.commander.execute(command), 5.0)
+            except asyncio.TimeoutError:
+                error = "no answer within 5 s"
+            self._event("handback", state=state.value, command=command.value, why=self._stop_reason or "stop", error=error)
+            if self.episode is not None:
+                self.episode.notes.append(f"handed back to {command.value} on {self._stop_reason or 'stop'}")
+                self._finish_episode(final_state=State.HANDBACK.value)
+        elif self.episode is not None:
+            self.episode.notes.append(f"service stopped ({self._stop_reason or 'stop'}) in {state.value}")
+            self._finish_episode(final_state=state.value)
+        self._event("stopped", why=self._stop_reason)
+        if self.flight_log is not None:
+            self.flight_log.sync()
+            self.flight_log.close()
+        self.link.close()
+        self._inference.shutdown(wait=False, cancel_futures=True)
+
+    # -- messages -----------------------------------------------------------------------------
+    def _on_message(self, msg: Any, t: float) -> None:
+        problem = self.tracker.feed(msg, t)
+        if problem and self.tracker.rejected in (1, 10, 100, 1000) or problem and self.tracker.rejected % 10000 == 0:
+            log.warning("refused telemetry (%d so far): %s", self.tracker.rejected, problem)
+        if msg.get_type() == "STATUSTEXT" and self.tracker.from_autopilot(msg):
+            log.info("autopilot says: %s", msg.text)
+        trigger = self.monitor.feed(msg, t)
+        if trigger is not None:
+            self._on_trigger(trigger)
+
+    def _on_trigger(self, trigger: Trigger) -> None:
+        state = self.lander.state
+        result = MAV_RESULT_ACCEPTED
+        if trigger.action is Action.REFUSE:
+            result = MAV_RESULT_DENIED
+            log.warning("ignored: %s", trigger.describe())
+        elif trigger.action is Action.CANCEL:
+            if state in CONTROLLING or state is State.TOUCHDOWN:
+                self._cancel = True
+                log.warning("cancel: %s", trigger.describe())
+            else:
+                log.info("cancel with nothing to cancel (%s): %s", state.value, trigger.describe())
+        elif state is State.STANDBY and self._failsafe is None:
+            refusal = self.tracker.takeover_refusal(trigger.t, self.config.triggers.min_altitude_m, self.config.lander.telemetry_timeout_s)
+            if refusal:
+                result = MAV_RESULT_TEMPORARILY_REJECTED
+                log.warning("no takeover (%s): %s", refusal, trigger.describe())
+            else:
+                self._failsafe = trigger
+                log.warning("failsafe: %s", trigger.describe())
+        self._event("trigger", action=trigger.action.value, trigger_kind=trigger.kind, source=list(trigger.source), detail=trigger.detail, state=state.value, result=result)
+        if trigger.command is not None:
+            self.link.send_ack(trigger.command, result, trigger.source)
+
+    # -- control ------------------------------------------------------------------------------
+    async def _control_loop(self) -> None:
+        period = 1.0 / self.config.service.control_rate_hz
+        next_t = self.clock()
+        while True:
+            self._control_step()
+            self._watchdog.beat(self.lander.state in CONTROLLING)
+            next_t += period
+            delay = next_t - self.clock()
+            if delay < -period:
+                next_t = self.clock()  # fell behind: step on from now, no burst
+            await asyncio.sleep(max(delay, 0.0))
+
+    def _control_step(self) -> None:
+        now = self.clock()
+        telemetry = self.tracker.latest()
+        frame, self._frame = self._frame, None
+        failsafe, self._failsafe = self._failsafe, None
+        cancel, self._cancel = self._cancel, False
+        if failsafe is not None and self.lander.state is State.STANDBY:
+            status = self.tracker.status
+            self.episode = Episode(now, {"kind": failsafe.kind, "source": list(failsafe.source), "detail": failsafe.detail}, status.autopilot.value if status else "", telemetry)
+            if telemetry is not None and not self.source.covers(telemetry.north_m, telemetry.east_m):
+                note = "the vehicle is outside the camera's scene: its frames show no ground (check camera.origin_ne_m)"
+                log.warning("%s", note)
+                self.episode.notes.append(note)
+        decision = self.lander.step(LanderInput(now, telemetry, frame, failsafe=failsafe is not None, cancel=cancel))
+        if self.episode is not None:
+            self.episode.observe(decision, telemetry)
+        self._record(decision, telemetry, now)
+        if decision.state is not self._last_state:
+            self._status_line(decision.state, decision.event.value if decision.event else "", telemetry)
+            self._last_state = decision.state
+        commander = self.commander
+        if commander is not None and telemetry is not None and decision.setpoint is not None and not self._watchdog.fired:
+            commander.stream(decision.setpoint, telemetry, now)
+        if commander is not None and decision.command is not Command.NONE:
+            asyncio.get_running_loop().create_task(self._execute(decision.command))
+        if decision.state in TERMINAL:
+            self._finish_episode()
+
+    async def _execute(self, command: Command) -> None:
+        assert self.commander is not None
+        error = await self.commander.execute(command)
+        self._event("command", command=command.value, error=error)
+
+    def _on_stall(self, age_s: float) -> None:
+        """From the watchdog thread: the loop is stuck while in control, so hand back from here."""
+        assert self.commander is not None
+        command = MODE_COMMAND[self.config.lander.abort_mode]
+        log.error("control loop silent for %.2f s while in control: handing back (%s) from the watchdog", age_s, command.value)
+        error = self.commander.hand_back_blocking(command)
+        if self.episode is not None:
+            self.episode.notes.append(f"watchdog: control loop silent {age_s:.2f} s, handed back to {command.value}" + (f" ({error})" if error else ""))
+
+    # -- perception ---------------------------------------------------------------------------
+    async def _perception_loop(self) -> None:
+        period = 1.0 / self.config.service.perception_rate_hz
+        loop = asyncio.get_running_loop()
+        while True:
+            started = self.clock()
+            telemetry = self.tracker.latest()
+            if self.lander.state in CONTROLLING and telemetry is not None and telemetry.problem() is None:
+                try:
+                    self._frame = await loop.run_in_executor(self._inference, self._perceive, telemetry)
+                except Exception:
+                    log.exception("perception failed; the lander's frame timeout decides")
+            await asyncio.sleep(max(period - (self.clock() - started), 0.0))
+
+    def _perceive(self, telemetry: Telemetry) -> RiskFrame:
+        pose: Pose = telemetry.pose()
+        view = self.source.capture(pose, self.clock() - self._t0)
+        return RiskFrame(telemetry.t, self.segmenter.risk(view), pose)
+
+    def _plot(self, episode: Episode, summary: dict, path: Path) -> None:
+        track = np.array(episode.track)
+        track[:, 1:3] -= np.asarray(self.config.camera.origin_ne_m)  # into the scene's frame
+        touchdown = summary["touchdown_xy_m"]
+        if touchdown is not None:
+            touchdown = (touchdown[0] - self.config.camera.origin_ne_m[0], touchdown[1] - self.config.camera.origin_ne_m[1])
+        verdict = {True: "success", False: "FAILED", None: "no labels to judge by"}[summary["success"]] if summary["landed"] else summary["final_state"]
+        title = f"{summary['autopilot']}, {self.source.scene.name}: {verdict}, {summary['time_s'] or float('nan'):.1f} s after the {summary['trigger']['kind']} trigger"
+        try:
+            plot_trajectory(self.source.scene, track, touchdown, summary["success"], path, title)
+        except Exception:
+            log.exception("could not draw %s", path)
+
+    # -- the companion's own messages and records ---------------------------------------------
+    async def _heartbeat_loop(self) -> None:
+        while True:
+            busy = self.lander.state in CONTROLLING or self.lander.state is State.TOUCHDOWN
+            self.link.send_heartbeat(MAV_STATE_ACTIVE if busy else MAV_STATE_STANDBY)
+            await asyncio.sleep(1.0)
+
+    async def _housekeeping_loop(self) -> None:
+        """fsync the flight log every second; status lines; re-ask for telemetry that stopped
+        (an autopilot that rebooted has forgotten the rates)."""
+        last_status = self.clock()
+        while True:
+            await asyncio.sleep(1.0)
+            if self.flight_log is not None:
+                await asyncio.to_thread(self.flight_log.sync)
+            now = self.clock()
+            telemetry = self.tracker.latest()
+            stale = telemetry is None or now - telemetry.t > 2.0
+            if stale and now - self._last_rates_request > 5.0:
+                self._request_rates()
+            if self.lander.state is State.STANDBY and now - last_status >= self.config.service.status_interval_s:
+                self._status_line(State.STANDBY, "", telemetry)
+                last_status = now
+
+    def _request_rates(self) -> None:
+        assert self.tracker.status is not None
+        hz = self.config.link.telemetry_rate_hz
+        mode = MODE_MESSAGE[self.tracker.status.autopilot]
+        self.link.request_message_rates({**_MESSAGE_RATES_HZ, mode: _MODE_RATE_HZ, _ATTITUDE: hz, _LOCAL_POSITION_NED: hz})
+        self._last_rates_request = self.clock()
+
+    def _status_line(self, state: State, event: str, telemetry: Telemetry | None) -> None:
+        status = self.tracker.status
+        parts = [state.value + (f" ({event})" if event else "")]
+        if status is not None:
+            parts.append(f"{status.autopilot.value} {status.mode.name}{', armed' if status.armed else ''}")
+            if status.battery_remaining_pct is not None:
+                parts.append(f"battery {status.battery_remaining_pct}%")
+        if telemetry is not None:
+            age = self.clock() - telemetry.t
+            parts.append(f"at ({telemetry.north_m:.1f}, {telemetry.east_m:.1f}) m, {telemetry.altitude_m:.1f} m up" + (f", telemetry {age:.1f} s old" if age > 1.0 else ""))
+        else:
+            parts.append("no position yet")
+        log.info("%s", "; ".join(parts))
+
+    def _record(self, decision, telemetry: Telemetry | None, now: float) -> None:
+        if self.flight_log is None:
+            return
+        in_emergency = self.episode is not None
+        if in_emergency or decision.event is not None:
+            self.flight_log.write(decision)
+        if telemetry is not None and (in_emergency or now - self._last_telemetry_record >= 1.0):
+            self.flight_log.write_record({"kind": "telemetry", "t_now": now, **plain(telemetry)})
+            self._last_telemetry_record = now
+
+    def _event(self, what: str, **fields: object) -> None:
+        if self.flight_log is not None:
+            self.flight_log.write_record({"kind": "event", "t": self.clock(), "what": what, **fields})
+
+    def _finish_episode(self, final_state: str | None = None) -> None:
+        episode, self.episode = self.episode, None
+        self.lander = Lander(self.config, self.camera_model)
+        self._last_state = State.STANDBY
+        if episode is None:
+            return
+        truth = None
+        if episode.touchdown is not None:
+            t = episode.touchdown
+            truth = self.source.truth((t.north_m, t.east_m), (episode.t_touchdown or self.clock()) - self._t0, self.lut, self.config.risk.high_level)
+        summary = {
+            **episode.summary(truth, judged=self.source.scene.labels is not None),
+            "scene": self.source.scene.name,
+            "dynamic": self.source.scene.dynamic,
+            "controlled": True,
+            "segmenter": self.segmenter.name,
+            "seed": self.config.camera.seed,
+        }
+        if final_state is not None:  # the service stopped before the lander finished
+            summary["final_state"], summary["reason"] = final_state, self._stop_reason or "stop"
+        path = _unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json")
+        path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        self.landings.append(path)
+        if len(episode.track) >= 2:
+            # The picture takes a few hundred ms: off the event loop.
+            asyncio.get_running_loop().run_in_executor(None, self._plot, episode, summary, path.with_suffix(".png"))
+        self._event("landing", path=str(path), **summary)
+        verdict = {True: "safely", False: "on a hazard", None: "(no labels to judge by)"}[summary["success"]] if summary["landed"] else "did not land"
+        log.info("%s %s: %s; wrote %s", summary["final_state"], verdict, summary.get("reason") or "", path)
+
