@@ -1,0 +1,449 @@
+"""Helpers for the end-to-end tests against real SITL autopilots: start and stop them, fly them
+as a ground station would (pymavlink, system 255), and run `riskland serve` beside them.
+
+The autopilots come from `../shared/sitl/` beside this repository, or from the folder that
+`RISKLAND_SITL` names (holding `ardupilot/start.sh` and/or `px4/start.sh` with the same
+interface: print the run dir, `stop.sh RUN_DIR`). Everything listens on 127.0.0.1 only.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+from riskland.vehicle.dialect import MODE_MESSAGE, Autopilot, decode_mode
+from riskland.vehicle.link import open_mavlink
+
+SITL_ROOT = Path(os.environ.get("RISKLAND_SITL") or Path(__file__).resolve().parents[2] / "shared" / "sitl")
+TRIGGER, CANCEL = 31010, 31011
+COMPANION = (1, 191)
+
+
+def sitl_folder(name: str) -> Path:
+    """The SITL folder, or a skip that says how to provide one."""
+    folder = SITL_ROOT / name
+    if not (folder / "start.sh").is_file():
+        pytest.skip(
+            f"no {name} SITL at {folder}: set RISKLAND_SITL to a folder holding {name}/start.sh and {name}/stop.sh "
+            "(see ../shared/sitl/README.md for their interface, and sitl_configs/ for your own checkout)"
+        )
+    return folder
+
+
+@contextmanager
+def running_autopilot(folder: Path, env: dict[str, str] | None = None) -> Iterator[Path]:
+    """Start the autopilot; stop exactly that instance afterwards."""
+    out = subprocess.run(["bash", str(folder / "start.sh")], check=True, capture_output=True, text=True, env={**os.environ, **(env or {})}, timeout=120)
+    run_dir = Path(out.stdout.strip())
+    try:
+        yield run_dir
+    finally:
+        subprocess.run(["bash", str(folder / "stop.sh"), str(run_dir)], check=False, capture_output=True, timeout=60)
+
+
+@dataclass
+class Seen:
+    """What the ground station has seen of the autopilot (its system 1, component 1)."""
+
+    mode: str = ""
+    armed: bool = False
+    system_status: int = 0
+    landed_state: int = 0
+    north: float = math.nan
+    east: float = math.nan
+    down: float = math.nan
+    altitude: float = math.nan  # above home (GLOBAL_POSITION_INT.relative_alt)
+    modes: list[tuple[float, str]] = field(default_factory=list)  # (time, mode) at each change
+    texts: list[tuple[float, str]] = field(default_factory=list)
+    acks: list[tuple[float, int, int, int, int]] = field(default_factory=list)  # (time, command, result, source component, target system)
+    companion_heartbeats: int = 0
+
+
+class GroundStation:
+    """A pymavlink ground station (255/190) with a reader thread."""
+
+    def __init__(self, url: str, autopilot: Autopilot, source_system: int = 255) -> None:
+        self.autopilot = autopilot
+        self.conn = open_mavlink(url, source_system=source_system, source_component=190, autoreconnect=True)
+        self.seen = Seen()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._rc = threading.Event()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        self._beat = threading.Thread(target=self._heartbeat, daemon=True)
+        self._beat.start()
+
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            msg = self.conn.recv_match(blocking=True, timeout=0.2)
+            if msg is None:
+                continue
+            t = time.monotonic()
+            kind, src = msg.get_type(), (msg.get_srcSystem(), msg.get_srcComponent())
+            with self._lock:
+                s = self.seen
+                if kind in ("HEARTBEAT", "CURRENT_MODE") and src == (1, 1):
+                    # CURRENT_MODE: PX4 sends it on each change, its HEARTBEAT only at 1 Hz.
+                    mode = decode_mode(self.autopilot, getattr(msg, "base_mode", 1), msg.custom_mode).name
+                    if mode != s.mode:
+                        s.modes.append((t, mode))
+                    s.mode = mode
+                    if kind == "HEARTBEAT":
+                        s.armed, s.system_status = bool(msg.base_mode & 128), msg.system_status
+                elif kind == "HEARTBEAT" and src == COMPANION:
+                    s.companion_heartbeats += 1
+                elif kind == "LOCAL_POSITION_NED" and src == (1, 1):
+                    s.north, s.east, s.down = msg.x, msg.y, msg.z
+                elif kind == "GLOBAL_POSITION_INT" and src == (1, 1):
+                    s.altitude = msg.relative_alt / 1000
+                elif kind == "EXTENDED_SYS_STATE" and src == (1, 1):
+                    s.landed_state = msg.landed_state
+                elif kind == "STATUSTEXT":
+                    s.texts.append((t, msg.text))
+                elif kind == "COMMAND_ACK":
+                    s.acks.append((t, msg.command, msg.result, src[1], msg.target_system))
+
+    def _heartbeat(self) -> None:
+        while not self._stop.wait(0.2):
+            self.conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            if self._rc.is_set():  # a pilot with centred sticks (ArduPilot's LOITER follows them)
+                self.conn.mav.rc_channels_override_send(1, 1, 1500, 1500, 1500, 1500, 0, 0, 0, 0)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._reader.join(timeout=2)
+        self._beat.join(timeout=2)
+        self.conn.close()
+
+    # -- waiting ------------------------------------------------------------------------------
+    def snapshot(self) -> Seen:
+        with self._lock:
+            return Seen(**{**self.seen.__dict__, "modes": list(self.seen.modes), "texts": list(self.seen.texts), "acks": list(self.seen.acks)})
+
+    def wait(self, what: str, predicate: Callable[[Seen], bool], timeout_s: float) -> Seen:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            seen = self.snapshot()
+            if predicate(seen):
+                return seen
+            time.sleep(0.05)
+        seen = self.snapshot()
+        raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}; mode {seen.mode}, armed {seen.armed}, "
+                             f"altitude {seen.altitude:.1f} m, last texts {[t for _, t in seen.texts[-5:]]}")
+
+    # -- commanding ---------------------------------------------------------------------------
+    def command(self, command: int, *params: float, target: tuple[int, int] = (1, 1)) -> float:
+        """Send a COMMAND_LONG; returns the time it left."""
+        p = list(params) + [0.0] * (7 - len(params))
+        t = time.monotonic()
+        self.conn.mav.command_long_send(target[0], target[1], command, 0, *p)
+        return t
+
+    def command_acked(self, command: int, *params: float, timeout_s: float = 5.0, target: tuple[int, int] = (1, 1)) -> int:
+        for _ in range(3):
+            t = self.command(command, *params, target=target)
+            try:
+                seen = self.wait(f"COMMAND_ACK of {command}", lambda s: any(self._answers(a, t, command) for a in s.acks), timeout_s / 3)
+            except AssertionError:
+                continue
+            return next(a[2] for a in seen.acks if self._answers(a, t, command))
+        raise AssertionError(f"no COMMAND_ACK of {command} within {timeout_s} s")
+
+    def _answers(self, ack: tuple[float, int, int, int, int], t: float, command: int) -> bool:
+        return ack[0] >= t and ack[1] == command and ack[4] == self.conn.mav.srcSystem
+
+    def set_rates(self, rates_hz: dict[int, float]) -> None:
+        for msg_id, hz in rates_hz.items():
+            self.command(511, msg_id, 1e6 / hz)
+
+    def set_param(self, name: str, value: float) -> None:
+        self.conn.mav.param_set_send(1, 1, name.encode(), value, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+
+    def hold_sticks(self, on: bool) -> None:
+        (self._rc.set if on else self._rc.clear)()
+
+    def trigger(self, command: int = TRIGGER, source_system: int | None = None) -> float:
+        """Send the companion its trigger (or another command); as another system if asked."""
+        mav = self.conn.mav
+        own = mav.srcSystem
+        if source_system is not None:
+            mav.srcSystem = source_system
+        try:
+            return self.command(command, target=COMPANION)
+        finally:
+            mav.srcSystem = own
+
+
+def mode_after(seen: Seen, t: float, modes: set[str]) -> float | None:
+    """When, after t, the autopilot first reported one of these modes."""
+    return next((tm for tm, m in seen.modes if tm >= t and m in modes), None)
+
+
+@contextmanager
+def riskland_serve(config_path: Path, log_path: Path) -> Iterator[subprocess.Popen]:
+    """`riskland serve` in its own process, its output in a file; ended with SIGINT at the end
+    unless the test ended it itself."""
+    with log_path.open("w") as out:
+        proc = subprocess.Popen([sys.executable, "-m", "riskland.cli", "serve", "--config", str(config_path)], stdout=out, stderr=subprocess.STDOUT)
+        try:
+            yield proc
+        finally:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+
+
+# -- flying ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Profile:
+    """What an autopilot calls its modes, and how MAV_CMD_DO_SET_MODE selects them."""
+
+    autopilot: Autopilot
+    gcs_url: str  # where the ground station connects
+    companion_url: str  # riskland's link.url
+    offboard: str  # the mode riskland flies in
+    hover: str  # the mode the vehicle waits in before the failsafe
+    land: str
+    hold: str  # where a cancel hands back (riskland's lander.cancel_mode "hold")
+    set_mode: dict[str, tuple[float, ...]]  # DO_SET_MODE params 2.. by mode name
+
+
+ARDUPILOT = Profile(
+    Autopilot.ARDUPILOT, "tcp:127.0.0.1:5760", "tcp://127.0.0.1:5762", "GUIDED", "LOITER", "LAND", "BRAKE",
+    {"GUIDED": (4,), "LOITER": (5,), "LAND": (9,), "BRAKE": (17,)},
+)
+PX4 = Profile(
+    Autopilot.PX4, "udpin:127.0.0.1:14550", "udpin://127.0.0.1:14540", "OFFBOARD", "AUTO.LOITER", "AUTO.LAND", "AUTO.LOITER",
+    {"AUTO.LOITER": (4, 3), "AUTO.LAND": (4, 6)},
+)
+RATES_HZ = {32: 10, 33: 10, 245: 5}  # positions, EXTENDED_SYS_STATE; and the mode at 10 Hz
+
+
+class Flight:
+    """A ground station flying one autopilot through the tests' scenarios."""
+
+    def __init__(self, profile: Profile) -> None:
+        self.profile = profile
+        self.gcs = GroundStation(profile.gcs_url, profile.autopilot)
+        self.gcs.wait("the autopilot's HEARTBEAT", lambda s: s.mode != "", 30)
+        self.gcs.set_rates({**RATES_HZ, MODE_MESSAGE[profile.autopilot]: 10})
+        self.gcs.wait("a position estimate", lambda s: not math.isnan(s.north) and not math.isnan(s.altitude), 90)
+
+    def close(self) -> None:
+        self.gcs.close()
+
+    def set_mode(self, mode: str) -> None:
+        result = self.gcs.command_acked(176, 1, *self.profile.set_mode[mode])
+        assert result == 0, f"the autopilot refused mode {mode} (MAV_RESULT {result})"
+        self.gcs.wait(f"mode {mode}", lambda s: s.mode == mode, 5)
+
+    def hover_at(self, altitude_m: float) -> None:
+        """Armed and waiting at about `altitude_m` in the hover mode, taking off if need be."""
+        seen = self.gcs.snapshot()
+        if not (seen.armed and seen.altitude > altitude_m - 5):
+            self.gcs.wait("the vehicle on the ground, disarmed", lambda s: not s.armed, 150)
+            self._take_off(altitude_m)
+        if self.profile.autopilot is Autopilot.ARDUPILOT:
+            self.gcs.hold_sticks(True)  # LOITER follows the sticks; SITL's own RC holds throttle low
+        self.set_mode(self.profile.hover)
+
+    def _take_off(self, altitude_m: float) -> None:
+        gcs, ardupilot = self.gcs, self.profile.autopilot is Autopilot.ARDUPILOT
+        gcs.hold_sticks(False)
+        self.set_mode("GUIDED" if ardupilot else "AUTO.LOITER")  # PX4 may sit in OFFBOARD after a landing
+        if not ardupilot:
+            gcs.set_param("MIS_TAKEOFF_ALT", altitude_m)
+        deadline = time.monotonic() + 90  # GPS and EKF allow arming about 40 s after a start
+        while gcs.command_acked(400, 1) != 0:
+            assert time.monotonic() < deadline, f"arming refused for 90 s; last texts {[t for _, t in gcs.snapshot().texts[-5:]]}"
+            time.sleep(2)
+        takeoff = (0, 0, 0, 0, 0, 0, altitude_m) if ardupilot else (math.nan,) * 7
+        assert gcs.command_acked(22, *takeoff) == 0, "takeoff refused"
+        gcs.wait(f"{altitude_m:g} m", lambda s: s.altitude > altitude_m - 1.5, 60)
+        if not ardupilot:
+            gcs.wait("Hold after the takeoff", lambda s: s.mode == "AUTO.LOITER", 20)
+
+
+def read_flight_log(log_dir: Path) -> list[dict]:
+    """Every record of the newest flight log in `log_dir`; each line must parse."""
+    import json
+
+    logs = sorted(log_dir.glob("flight-*.jsonl"))
+    if not logs:
+        return []
+    return [json.loads(line) for line in logs[-1].read_text().splitlines() if line.strip()]
+
+
+def _records(log_dir: Path) -> list[dict]:
+    """The flight log so far; nothing while its last line is still being written."""
+    try:
+        return read_flight_log(log_dir)
+    except ValueError:
+        return []
+
+
+def wait_for_state(log_dir: Path, state: str, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        records = _records(log_dir)
+        if any(r.get("kind") == "decision" and r.get("state") == state for r in records):
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"riskland did not reach {state} within {timeout_s:g} s")
+
+
+def landings(log_dir: Path) -> list[dict]:
+    import json
+
+    return [json.loads(p.read_text()) for p in sorted(log_dir.glob("landing-*.json"))]
+
+
+def write_config(path: Path, profile: Profile, log_dir: Path) -> Path:
+    path.write_text(
+        f'[link]\nurl = "{profile.companion_url}"\n[camera]\nsource = "scene"\nscene = "builtin"\nseed = 0\n[log]\ndir = "{log_dir}"\n',
+        encoding="utf-8",
+    )
+    return path
+
+
+# -- the scenarios both autopilots fly --------------------------------------------------------
+TAKEOVER_LIMIT_S = 1.0
+
+
+@contextmanager
+def serving(flight: Flight, tmp: Path, name: str) -> Iterator[tuple[subprocess.Popen, Path]]:
+    """`riskland serve` beside the autopilot, ready once the ground station sees its HEARTBEAT."""
+    log_dir = tmp / name
+    output = tmp / f"{name}.out"
+    before = flight.gcs.snapshot().companion_heartbeats
+    with riskland_serve(write_config(tmp / f"{name}.toml", flight.profile, log_dir), output) as proc:
+        deadline = time.monotonic() + 60
+        # Ready: the ground station sees its HEARTBEAT, and it has the vehicle's position.
+        while flight.gcs.snapshot().companion_heartbeats <= before or not any(r["kind"] == "telemetry" for r in _records(log_dir)):
+            assert proc.poll() is None, f"riskland serve exited with {proc.returncode}:\n{output.read_text()[-3000:]}"
+            assert time.monotonic() < deadline, f"riskland not ready within 60 s:\n{output.read_text()[-3000:]}"
+            time.sleep(0.1)
+        yield proc, log_dir
+
+
+def take_over(flight: Flight, **trigger: int | None) -> float:
+    """Send the trigger; returns how long the autopilot took to report riskland's mode."""
+    gcs, mode = flight.gcs, flight.profile.offboard
+    t = gcs.trigger(**trigger)
+    seen = gcs.wait(f"{mode} after the trigger", lambda s: mode_after(s, t, {mode}) is not None, 5)
+    return mode_after(seen, t, {mode}) - t  # type: ignore[operator]
+
+
+def ack_of(seen: Seen, command: int, after: float) -> int | None:
+    """The companion's answer to a command sent at `after` (None if it has not answered)."""
+    return next((a[2] for a in seen.acks if a[0] >= after and a[1] == command and a[3] == COMPANION[1]), None)
+
+
+def static_truth(touchdown_ne: tuple[float, float]):
+    """What a touchdown at a local NED point hits in the built-in scene's labels (no agents)."""
+    from riskland.emulation.synthetic import generate_scene
+    from riskland.emulation.truth import touchdown_truth
+    from riskland.perception.classes import load_risk_table, risk_lut
+
+    scene = generate_scene(0).static()
+    return touchdown_truth(scene, 0.0, touchdown_ne, risk_lut(load_risk_table(None)), 3)
+
+
+def fly_nominal_landing(flight: Flight, tmp: Path) -> dict:
+    """From a 40 m hover, the trigger from the ground station: riskland takes over within 1 s
+    and lands where the scene's labels say it is safe. Returns the landing record."""
+    flight.hover_at(40)
+    with serving(flight, tmp, "nominal") as (_, log_dir):
+        t = flight.gcs.trigger()
+        seen = flight.gcs.wait("takeover", lambda s: mode_after(s, t, {flight.profile.offboard}) is not None, 5)
+        takeover_s = mode_after(seen, t, {flight.profile.offboard}) - t
+        assert ack_of(seen, TRIGGER, t) == 0, "the trigger was not acknowledged ACCEPTED"
+        seen = flight.gcs.wait("touchdown and disarm", lambda s: not s.armed, 180)
+        deadline = time.monotonic() + 10
+        while not landings(log_dir) and time.monotonic() < deadline:
+            time.sleep(0.2)
+    assert takeover_s < TAKEOVER_LIMIT_S, f"takeover took {takeover_s:.2f} s"
+    assert seen.altitude < 0.5, f"disarmed {seen.altitude:.1f} m above home"
+    record = landings(log_dir)[-1]
+    touchdown = (seen.north, seen.east)
+    assert record["landed"] and record["final_state"] == "LANDED", record
+    assert record["autopilot"] == flight.profile.autopilot.value and record["trigger"]["kind"] == "command"
+    assert math.dist(record["touchdown_xy_m"], touchdown) < 0.5, (record["touchdown_xy_m"], touchdown)
+    assert record["success"] is True, record
+    truth = static_truth(touchdown)
+    assert truth.success, f"touchdown at {touchdown} is {truth.nearest_hazard_m} m from a hazard in the scene's labels"
+    assert 0 < record["takeover_latency_s"] < TAKEOVER_LIMIT_S
+    return {**record, "takeover_s": takeover_s}
+
+
+def fly_foreign_trigger_then_cancel(flight: Flight, tmp: Path) -> None:
+    """A trigger from a foreign system is refused and ignored; the right one takes over, and the
+    cancel command hands back to the autopilot's hold mode."""
+    gcs, profile = flight.gcs, flight.profile
+    flight.hover_at(40)
+    with serving(flight, tmp, "cancel") as (_, log_dir):
+        t = gcs.trigger(source_system=77)
+        time.sleep(2.0)
+        seen = gcs.snapshot()
+        assert mode_after(seen, t, {profile.offboard}) is None and seen.mode == profile.hover, seen.modes[-3:]
+        assert any(a[0] >= t and a[1] == TRIGGER and a[2] == 2 and a[4] == 77 for a in seen.acks), "no DENIED answer to system 77"
+        take_over(flight)
+        wait_for_state(log_dir, "SEARCH", 5)
+        t_cancel = gcs.trigger(CANCEL)
+        seen = gcs.wait(f"{profile.hold} after the cancel", lambda s: mode_after(s, t_cancel, {profile.hold}) is not None, 3)
+        assert mode_after(seen, t_cancel, {profile.hold}) - t_cancel < 1.0  # type: ignore[operator]
+        assert ack_of(seen, CANCEL, t_cancel) == 0
+        deadline = time.monotonic() + 5
+        while not landings(log_dir) and time.monotonic() < deadline:
+            time.sleep(0.1)
+    record = landings(log_dir)[-1]
+    assert record["final_state"] == "HANDBACK" and record["reason"] == "operator_cancel" and not record["landed"], record
+
+
+def fly_sigterm_during_descent(flight: Flight, tmp: Path) -> None:
+    """SIGTERM while descending: riskland hands back to the autopilot's land mode before it
+    exits, and its flight log is whole up to its last second."""
+    gcs, profile = flight.gcs, flight.profile
+    flight.hover_at(40)
+    with serving(flight, tmp, "sigterm") as (proc, log_dir):
+        take_over(flight)
+        wait_for_state(log_dir, "DESCEND", 40)
+        time.sleep(1.0)
+        t_term = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=15) == 0
+        t_exit = time.monotonic()
+    seen = gcs.wait(f"{profile.land} after SIGTERM", lambda s: mode_after(s, t_term, {profile.land}) is not None, 3)
+    handed_back = mode_after(seen, t_term, {profile.land})
+    # The autopilot's HEARTBEAT reaches the ground station up to 0.1 s after the switch.
+    assert handed_back is not None and handed_back < t_exit + 0.3, (handed_back - t_term, t_exit - t_term)
+    assert seen.armed and seen.altitude > 5, "handed back only after the descent ended"
+    records = read_flight_log(log_dir)  # every line parses
+    events = [r for r in records if r["kind"] == "event"]
+    handback = next(r for r in events if r["what"] == "handback")
+    assert handback["command"] == "land" and handback["error"] is None and handback["state"] == "DESCEND"
+    assert events[-1]["what"] == "stopped" and events[-1]["why"] == "SIGTERM"
+    decisions = [r for r in records if r["kind"] == "decision"]
+    assert decisions[-1]["state"] == "DESCEND" and handback["t"] - decisions[-1]["t"] < 1.0
+    telemetry = [r for r in records if r["kind"] == "telemetry"]
+    assert events[-1]["t"] - telemetry[-1]["t_now"] < 1.0
+    record = landings(log_dir)[-1]
+    assert record["final_state"] == "HANDBACK" and any("SIGTERM" in n for n in record["notes"]), record
+    gcs.wait("the autopilot's own landing", lambda s: not s.armed, 180)
