@@ -153,3 +153,13 @@ def test_the_history_is_bounded() -> None:
         tracker.feed(position(AUTOPILOT, x=float(i)), i * 0.1)
         tracker.feed(attitude(AUTOPILOT), i * 0.1)
     assert tracker.pose_at(9.9 - 1.05) is None and tracker.pose_at(9.0).north_m == pytest.approx(90.0)
+
+
+def test_a_new_home_moves_the_ground_under_every_sample_alike() -> None:
+    tracker = TelemetryTracker(1)
+    flying(tracker, 0.0, z=-40.0)
+    tracker.feed(position(AUTOPILOT, z=-40.0), 0.1)
+    home = dict(latitude=0, longitude=0, altitude=0, x=0.0, y=0.0, q=[1, 0, 0, 0], approach_x=0, approach_y=0, approach_z=0)
+    tracker.feed(AUTOPILOT("home_position", z=-2.0, **home), 0.2)  # it re-armed 2 m up a hill
+    assert tracker.latest().altitude_m == pytest.approx(38.0)
+    assert tracker.pose_at(0.05).altitude_m == pytest.approx(38.0)

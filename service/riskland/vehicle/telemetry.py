@@ -113,7 +113,7 @@ class TelemetryTracker:
             buffer.popleft()
 
     def _on_local_position_ned(self, msg, t: float) -> str | None:
-        values = (msg.x, msg.y, msg.z - (self.home_down_m or 0.0), msg.vx, msg.vy, msg.vz)
+        values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
         if not _finite(values):
             return f"LOCAL_POSITION_NED holds a non-finite value: {values}"
         self._push(self._position, _Sample(t, values))
@@ -122,10 +122,14 @@ class TelemetryTracker:
     def _on_home_position(self, msg, t: float) -> str | None:
         if not _finite((msg.z,)):
             return f"HOME_POSITION holds a non-finite z: {msg.z}"
-        if self.home_down_m != msg.z:
-            self.home_down_m = msg.z
-            self._position.clear()  # samples on the old ground plane would mix with new ones
+        self.home_down_m = msg.z
         return None
+
+    def _ground(self, position: tuple[float, ...]) -> tuple[float, ...]:
+        """A sample with its down on the core's ground plane. The buffer keeps the EKF's own z,
+        so a new home moves every sample alike."""
+        north, east, down, *velocity = position
+        return (north, east, down - (self.home_down_m or 0.0), *velocity)
 
     def _on_attitude(self, msg, t: float) -> str | None:
         values = (msg.roll, msg.pitch, msg.yaw)
@@ -185,7 +189,7 @@ class TelemetryTracker:
         if not self._position or not self._attitude:
             return None
         p, a = self._position[-1], self._attitude[-1]
-        return self._record(min(p.t, a.t), p.values, a.values)
+        return self._record(min(p.t, a.t), self._ground(p.values), a.values)
 
     def pose_at(self, t: float) -> Pose | None:
         """The pose at time t, interpolated between samples; None before the history starts."""
@@ -193,7 +197,7 @@ class TelemetryTracker:
         attitude = _interpolate(self._attitude, [s.t for s in self._attitude], t, angles=True)
         if position is None or attitude is None:
             return None
-        return Pose(*position[:3], *attitude)
+        return Pose(*self._ground(position)[:3], *attitude)
 
     def takeover_refusal(self, now: float, min_altitude_m: float, fresh_s: float) -> str | None:
         """Why the vehicle may not be taken over at `now`, or None: it must be armed, in the
