@@ -10,6 +10,7 @@ from riskland.cli import main
 from riskland.config import Config, config_from_dict
 from riskland.control.lander import mermaid_diagram
 from riskland.risk.pipeline import STAGES
+from sitl import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,3 +53,29 @@ def test_the_console_script_is_installed() -> None:
 
 def test_the_readme_shows_the_state_machine_as_it_is() -> None:
     assert mermaid_diagram() in (ROOT / "README.md").read_text()
+
+
+def test_serve_with_no_autopilot_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    config = tmp_path / "site.toml"
+    config.write_text(f'[link]\nurl = "udpin://127.0.0.1:{free_udp_port()}"\nconnect_timeout_s = 0.5\n[log]\ndir = "{tmp_path / "logs"}"\n')
+    assert main(["serve", "--config", str(config)]) == 2
+    assert "no autopilot HEARTBEAT on udpin://127.0.0.1:" in capsys.readouterr().err
+    logs = list((tmp_path / "logs").glob("flight-*.jsonl"))
+    assert len(logs) == 1 and '"what":"stopped"' in logs[0].read_text()  # the log is closed properly
+
+
+@pytest.mark.parametrize(
+    "toml, words",
+    [
+        ('[link]\nurl = "udp://:14540"\n', "link.url: 'udp://:14540' is not"),
+        ('[camera]\nscene = "nowhere/scene.toml"\n', "nowhere/scene.toml"),
+        ('[perception]\nmodel = "missing.onnx"\n', "missing.onnx: no such model file"),
+        ("[link]\nurll = 1\n", "link.urll: unknown key"),
+    ],
+)
+def test_serve_refuses_a_bad_configuration_before_it_connects(tmp_path: Path, capsys: pytest.CaptureFixture[str], toml: str, words: str) -> None:
+    config = tmp_path / "site.toml"
+    config.write_text(toml + f'[log]\ndir = "{tmp_path / "logs"}"\n')
+    assert main(["serve", "--config", str(config)]) == 2
+    assert words in capsys.readouterr().err
+

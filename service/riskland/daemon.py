@@ -36,7 +36,7 @@ from riskland.config import Config
 from riskland.control.lander import MODE_COMMAND, CONTROLLING, TERMINAL, Command, Lander, LanderInput, RiskFrame, State
 from riskland.episode import Episode
 from riskland.errors import RisklandError
-from riskland.geometry import CameraModel, Pose
+from riskland.geometry import CameraModel
 from riskland.perception.classes import load_risk_table, risk_lut
 from riskland.perception.segmenter import open_segmenter
 from riskland.recording import DecisionLog, plain
@@ -294,18 +294,25 @@ class Daemon:
         loop = asyncio.get_running_loop()
         while True:
             started = self.clock()
-            telemetry = self.tracker.latest()
-            if self.lander.state in CONTROLLING and telemetry is not None and telemetry.problem() is None:
+            if self.lander.state in CONTROLLING:
                 try:
-                    self._frame = await loop.run_in_executor(self._inference, self._perceive, telemetry)
+                    frame = await loop.run_in_executor(self._inference, self._perceive, started)
                 except Exception:
                     log.exception("perception failed; the lander's frame timeout decides")
+                else:
+                    self._frame = frame or self._frame
             await asyncio.sleep(max(period - (self.clock() - started), 0.0))
 
-    def _perceive(self, telemetry: Telemetry) -> RiskFrame:
-        pose: Pose = telemetry.pose()
-        view = self.source.capture(pose, self.clock() - self._t0)
-        return RiskFrame(telemetry.t, self.segmenter.risk(view), pose)
+    def _perceive(self, t: float) -> RiskFrame | None:
+        """The frame captured at `t`, segmented, with the pose at `t` from the telemetry's ring
+        buffer; None while there is no recent pose for that time. The scene source renders its frame
+        at that very pose."""
+        latest = self.tracker.latest()
+        pose = self.tracker.pose_at(t)
+        if pose is None or latest is None or t - latest.t > self.config.lander.telemetry_timeout_s:
+            return None
+        view = self.source.capture(pose, t - self._t0)
+        return RiskFrame(t, self.segmenter.risk(view), pose)
 
     def _plot(self, episode: Episode, summary: dict, path: Path) -> None:
         track = np.array(episode.track)
