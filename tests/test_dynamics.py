@@ -107,3 +107,21 @@ def test_land_mode_descends_at_the_land_speed() -> None:
     for _ in range(int(6 / DT)):
         vehicle.step(None, DT)
     assert -vehicle.body.state.velocity_ned[2] == pytest.approx(-LAND_SPEED_M_S, abs=0.02)
+
+
+def test_half_thrust_hovers_and_more_climbs() -> None:
+    # max_thrust_n is twice the weight: PX4's attitude setpoint holds altitude at thrust 0.5.
+    body = _body()
+    for _ in range(int(3.0 / DT)):
+        body.step_thrust(0.0, 0.0, 0.0, 0.5, DT)
+    assert body.pose.altitude_m == pytest.approx(30.0, abs=1e-6)
+    for _ in range(int(1.0 / DT)):
+        body.step_thrust(0.0, 0.0, 0.0, 0.6, DT)
+    assert body.state.velocity_ned[2] < -1.0
+
+
+def test_too_little_thrust_leaves_a_landed_body_on_the_ground() -> None:
+    body = _body(altitude=0.0)
+    body.state.landed = True
+    body.step_thrust(0.0, 0.0, 0.0, 0.4, DT)
+    assert body.state.landed and body.pose.altitude_m == 0.0

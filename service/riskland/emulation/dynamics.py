@@ -69,30 +69,44 @@ class Multirotor:
         return np.asarray(self.config.wind_ne_m_s, float) + self._gust
 
     def step(self, roll_rad: float, pitch_rad: float, yaw_rad: float, climb_m_s: float, dt: float) -> None:
+        """Attitude and a climb-rate demand, as an attitude mode with climb-rate input flies them."""
         c, s = self.config, self.state
         if s.landed and climb_m_s <= 0:
             return
+        rotation = self._turn(roll_rad, pitch_rad, yaw_rad, dt)
+        tilt = max(rotation[2, 2], 0.2)  # cos(roll)·cos(pitch), kept away from zero
+        climb_error = climb_m_s + s.velocity_ned[2]
+        self._climb_integral += c.climb_integral_per_s2 * climb_error * dt
+        vertical_accel = c.climb_gain_per_s * climb_error + self._climb_integral
+        self._move(rotation, min(max(c.mass_kg * (G + vertical_accel) / tilt, 0.0), c.max_thrust_n), dt)
+
+    def step_thrust(self, roll_rad: float, pitch_rad: float, yaw_rad: float, thrust: float, dt: float) -> None:
+        """Attitude and collective thrust as a share of `max_thrust_n` (PX4's attitude setpoint)."""
+        c = self.config
+        thrust_n = min(max(thrust, 0.0), 1.0) * c.max_thrust_n
+        if self.state.landed and thrust_n <= c.mass_kg * G:
+            return
+        self._move(self._turn(roll_rad, pitch_rad, yaw_rad, dt), thrust_n, dt)
+
+    def _turn(self, roll_rad: float, pitch_rad: float, yaw_rad: float, dt: float) -> np.ndarray:
+        """Attitude (and the gusts) one step on; the world-from-body rotation after it."""
+        c, s = self.config, self.state
         s.landed = False
         a = dt / (c.attitude_tau_s + dt)
         s.roll_rad += a * (roll_rad - s.roll_rad)
         s.pitch_rad += a * (pitch_rad - s.pitch_rad)
         yaw_error = math.remainder(yaw_rad - s.yaw_rad, 2 * math.pi)
         s.yaw_rad += max(-c.max_yaw_rate_rad_s * dt, min(c.max_yaw_rate_rad_s * dt, yaw_error))
-
         if c.gust_sigma_m_s:
             # Ornstein-Uhlenbeck: gusts with a standard deviation and a correlation time.
             decay = math.exp(-dt / c.gust_tau_s)
             self._gust = decay * self._gust + c.gust_sigma_m_s * math.sqrt(1 - decay**2) * self._rng.standard_normal(2)
+        return rotation_world_from_body(s.roll_rad, s.pitch_rad, s.yaw_rad)
 
-        rotation = rotation_world_from_body(s.roll_rad, s.pitch_rad, s.yaw_rad)
-        tilt = max(rotation[2, 2], 0.2)  # cos(roll)·cos(pitch), kept away from zero
-        climb_error = climb_m_s + s.velocity_ned[2]
-        self._climb_integral += c.climb_integral_per_s2 * climb_error * dt
-        vertical_accel = c.climb_gain_per_s * climb_error + self._climb_integral
-        thrust = min(max(c.mass_kg * (G + vertical_accel) / tilt, 0.0), c.max_thrust_n)
-
+    def _move(self, rotation: np.ndarray, thrust_n: float, dt: float) -> None:
+        c, s = self.config, self.state
         air = s.velocity_ned - np.array([*self.wind_ne(), 0.0])
-        force = rotation @ np.array([0.0, 0.0, -thrust]) + np.array([0.0, 0.0, c.mass_kg * G]) - c.drag_n_s_m * air
+        force = rotation @ np.array([0.0, 0.0, -thrust_n]) + np.array([0.0, 0.0, c.mass_kg * G]) - c.drag_n_s_m * air
         s.velocity_ned = s.velocity_ned + force / c.mass_kg * dt
         s.position_ned = s.position_ned + s.velocity_ned * dt
         if s.position_ned[2] >= 0.0:

@@ -18,6 +18,7 @@ from riskland.geometry import Pose, ned_to_heading
 from riskland.telemetry import FlightMode, Telemetry
 
 LAND_SPEED_M_S = 0.7
+HOLD_CLIMB_LIMIT_M_S = 2.5  # how fast the hold climbs or sinks to its altitude (a takeoff's climb)
 _HOLD_KP, _HOLD_KD, _HOLD_TILT = 0.25, 0.35, math.radians(10)
 
 
@@ -48,6 +49,11 @@ class EmulatedVehicle:
         self._hold_ne, self._hold_alt = pose.ground_xy, pose.altitude_m
         self.mode = FlightMode.LAND if command is Command.LAND else FlightMode.OTHER
 
+    def hold_at(self, north_m: float, east_m: float, altitude_m: float) -> None:
+        """Hold (or take off to) this point, as the autopilot's position hold does."""
+        self.mode = FlightMode.OTHER
+        self._hold_ne, self._hold_alt = np.array([north_m, east_m]), altitude_m
+
     def _autopilot_setpoint(self) -> Setpoint:
         """Position hold, descending in LAND: level tilt toward the held point."""
         s = self.body.state
@@ -55,7 +61,8 @@ class EmulatedVehicle:
         velocity = ned_to_heading(s.velocity_ned[:2], s.yaw_rad)
         forward, right = _HOLD_KP * error - _HOLD_KD * velocity
         pitch, roll = float(np.clip(-forward, -_HOLD_TILT, _HOLD_TILT)), float(np.clip(right, -_HOLD_TILT, _HOLD_TILT))
-        climb = -LAND_SPEED_M_S if self.mode is FlightMode.LAND else 0.8 * (self._hold_alt + s.position_ned[2])
+        hold_climb = min(max(0.8 * (self._hold_alt + s.position_ned[2]), -HOLD_CLIMB_LIMIT_M_S), HOLD_CLIMB_LIMIT_M_S)
+        climb = -LAND_SPEED_M_S if self.mode is FlightMode.LAND else hold_climb
         return Setpoint.from_radians(roll, pitch, s.yaw_rad, climb)
 
     def step(self, setpoint: Setpoint | None, dt: float) -> None:
