@@ -93,3 +93,18 @@ def test_parameters_read_from_the_autopilot_win_over_the_configuration() -> None
     assert (old.climb_up_m_s, old.climb_down_m_s) == (3.0, 1.2)
     assert climb_thrust(Autopilot.ARDUPILOT, cfg).climb_down_m_s == cfg.ardupilot_climb_down_m_s
     assert climb_thrust(Autopilot.PX4, cfg, {"MPC_THR_HOVER": 0.62}).hover == 0.62
+
+
+@pytest.mark.parametrize("autopilot, name", [(Autopilot.PX4, "AUTO.LOITER"), (Autopilot.PX4, "OFFBOARD"), (Autopilot.PX4, "POSCTL"), (Autopilot.ARDUPILOT, "GUIDED"), (Autopilot.ARDUPILOT, "BRAKE")])
+def test_a_mode_named_encodes_back_to_itself_and_travels_in_do_set_mode(autopilot: Autopilot, name: str) -> None:
+    from riskland.vehicle.dialect import encode_mode, mode_from_set_mode, set_mode_params
+
+    assert decode_mode(autopilot, 1, encode_mode(autopilot, name)).name == name
+    assert mode_from_set_mode(autopilot, *set_mode_params(autopilot, name)) == encode_mode(autopilot, name)
+
+
+def test_an_unknown_mode_name_is_an_error_naming_it() -> None:
+    from riskland.vehicle.dialect import encode_mode
+
+    with pytest.raises(ValueError, match="PX4 has no mode 'AUTO.NOWHERE'"):
+        encode_mode(Autopilot.PX4, "AUTO.NOWHERE")

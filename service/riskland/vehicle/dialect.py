@@ -74,6 +74,31 @@ def decode_mode(autopilot: Autopilot, base_mode: int, custom_mode: int) -> Mode:
     return Mode(name, kind)
 
 
+def encode_mode(autopilot: Autopilot, name: str) -> int:
+    """The HEARTBEAT custom_mode of a mode named as `decode_mode` names it."""
+    try:
+        if autopilot is Autopilot.PX4:
+            main, _, sub = name.partition(".")
+            main_id = {v: k for k, v in _PX4_MAIN.items()}[main]
+            sub_id = {v: k for k, v in _PX4_AUTO.items()}[sub] if sub else 0
+            return main_id << 16 | sub_id << 24
+        return {v: k for k, v in _COPTER.items()}[name]
+    except KeyError:
+        raise ValueError(f"{autopilot.value} has no mode {name!r}") from None
+
+
+def set_mode_params(autopilot: Autopilot, name: str) -> tuple[int, int]:
+    """MAV_CMD_DO_SET_MODE's param2 and param3 for a mode: PX4's main and sub mode, or
+    ArduCopter's mode number and 0."""
+    custom = encode_mode(autopilot, name)
+    return ((custom >> 16) & 0xFF, (custom >> 24) & 0xFF) if autopilot is Autopilot.PX4 else (custom, 0)
+
+
+def mode_from_set_mode(autopilot: Autopilot, param2: float, param3: float) -> int:
+    """The custom_mode a MAV_CMD_DO_SET_MODE asks for."""
+    return int(param2) << 16 | int(param3) << 24 if autopilot is Autopilot.PX4 else int(param2)
+
+
 class ArduCopterThrust:
     """ArduCopter GUIDED: thrust 0.5 holds altitude, and above or below it scales linearly to
     the climb at WP_SPD_UP and the sink at WP_SPD_DN. Demands beyond those saturate."""
