@@ -8,9 +8,11 @@ interface: print the run dir, `stop.sh RUN_DIR`). Everything listens on 127.0.0.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -29,6 +31,13 @@ from riskland.vehicle.link import open_mavlink
 SITL_ROOT = Path(os.environ.get("RISKLAND_SITL") or Path(__file__).resolve().parents[2] / "shared" / "sitl")
 TRIGGER, CANCEL = 31010, 31011
 COMPANION = (1, 191)
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing holds right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def sitl_folder(name: str) -> Path:
@@ -283,8 +292,6 @@ class Flight:
 
 def read_flight_log(log_dir: Path) -> list[dict]:
     """Every record of the newest flight log in `log_dir`; each line must parse."""
-    import json
-
     logs = sorted(log_dir.glob("flight-*.jsonl"))
     if not logs:
         return []
@@ -310,8 +317,6 @@ def wait_for_state(log_dir: Path, state: str, timeout_s: float) -> None:
 
 
 def landings(log_dir: Path) -> list[dict]:
-    import json
-
     return [json.loads(p.read_text()) for p in sorted(log_dir.glob("landing-*.json"))]
 
 
@@ -390,7 +395,9 @@ def fly_nominal_landing(flight: Flight, tmp: Path) -> dict:
     truth = static_truth(touchdown)
     assert truth.success, f"touchdown at {touchdown} is {truth.nearest_hazard_m} m from a hazard in the scene's labels"
     assert 0 < record["takeover_latency_s"] < TAKEOVER_LIMIT_S
-    return {**record, "takeover_s": takeover_s}
+    measured = {**record, "takeover_s": takeover_s}
+    (tmp / "measured.json").write_text(json.dumps(measured, indent=1))  # what the README reports
+    return measured
 
 
 def fly_foreign_trigger_then_cancel(flight: Flight, tmp: Path) -> None:

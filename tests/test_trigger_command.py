@@ -2,18 +2,13 @@
 
 from __future__ import annotations
 
-import socket
 import threading
 
 import pytest
 from riskland.cli import main
+from sitl import free_udp_port
 from riskland.vehicle.link import open_mavlink
 
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture

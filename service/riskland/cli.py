@@ -268,6 +268,37 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sim_vehicle(args: argparse.Namespace) -> int:
+    import signal
+
+    from riskland.emulation.mavlink_vehicle import MavlinkVehicle, SimEvent, run_vehicle
+    from riskland.geometry import Pose
+    from riskland.vehicle.dialect import Autopilot
+    from riskland.vehicle.link import open_mavlink, parse_link_url
+
+    links = []
+    for flag, url in (("--out", args.out), ("--gcs", args.gcs)):
+        if url is None:
+            continue
+        link = parse_link_url(url)
+        if link.scheme not in ("udpin", "udpout"):
+            raise RisklandError(f"{flag}: the test vehicle speaks UDP (udpout://HOST:PORT or udpin://HOST:PORT), got {url!r}")
+        links.append(open_mavlink(link.pymavlink()[0], source_system=1, source_component=1, robust_parsing=True))
+    for link in links:
+        link.port.setblocking(False)
+    north, east, altitude = args.start
+    if not (altitude > 0 and math.isfinite(north) and math.isfinite(east)):
+        raise RisklandError(f"--start: need finite X Y and an altitude > 0, got {north} {east} {altitude}")
+    autopilot = Autopilot.PX4 if args.autopilot == "px4" else Autopilot.ARDUPILOT
+    vehicle = MavlinkVehicle(autopilot, links, Pose.at(north, east, altitude), [SimEvent.parse(e) for e in args.at], log=print)
+    stop = []
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.append(True))
+    print(f"test vehicle: {autopilot.value} at ({north:g}, {east:g}) m, {altitude:g} m up, in {vehicle.mode}; links {args.out}" + (f", {args.gcs}" if args.gcs else ""), flush=True)
+    run_vehicle(vehicle, until=lambda: bool(stop), duration_s=args.duration)
+    return 0
+
+
 def _cmd_trigger(args: argparse.Namespace) -> int:
     from riskland.vehicle.ground_station import MAV_RESULT, send_command
 
@@ -393,6 +424,15 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--config", help="TOML configuration: [link], [camera], [triggers], [log] and the method's sections (default: built-in defaults)")
     serve.add_argument("--verbose", action="store_true", help="debug-level log lines")
     serve.set_defaults(func=_cmd_serve)
+
+    sim = sub.add_parser("sim-vehicle", help="a MAVLink test vehicle (PX4 or ArduPilot dialect) to try riskland serve without SITL")
+    sim.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="which autopilot it speaks as (default px4)")
+    sim.add_argument("--out", default="udpout://127.0.0.1:14540", help="the companion's link (default udpout://127.0.0.1:14540, where riskland serve listens)")
+    sim.add_argument("--gcs", help="a ground station's link, routed to the companion like a real autopilot's (e.g. udpout://127.0.0.1:14550)")
+    sim.add_argument("--start", type=float, nargs=3, default=(0.0, 0.0, 40.0), metavar=("X", "Y", "ALT"), help="hover X m north, Y m east, ALT m up to begin with (default 0 0 40)")
+    sim.add_argument("--at", action="append", default=[], metavar="T:KIND[=VALUE]", help="an event at T s: battery, critical, mode=NAME, drop=SECONDS; repeatable")
+    sim.add_argument("--duration", type=float, help="stop after this many seconds (default: run until interrupted)")
+    sim.set_defaults(func=_cmd_sim_vehicle)
 
     trigger = sub.add_parser("trigger", help="send riskland its trigger (or --cancel) as a ground station would, and print its answer")
     trigger.add_argument("--url", default="udpin://127.0.0.1:14550", help="the ground station's link (default udpin://127.0.0.1:14550; ArduPilot SITL: tcp://127.0.0.1:5763)")
