@@ -454,3 +454,36 @@ def fly_sigterm_during_descent(flight: Flight, tmp: Path) -> None:
     record = landings(log_dir)[-1]
     assert record["final_state"] == "HANDBACK" and any("SIGTERM" in n for n in record["notes"]), record
     gcs.wait("the autopilot's own landing", lambda s: not s.armed, 180)
+
+
+class FlightScenarios:
+    """The scenarios every vehicle flies; a test module subclasses this as `Test…` and gives a
+    module-scoped `flight` fixture."""
+
+    def test_the_trigger_command_lands_it_safely(self, flight: Flight, tmp_path: Path) -> None:
+        fly_nominal_landing(flight, tmp_path)
+
+    def test_a_foreign_trigger_is_ignored_and_the_cancel_hands_back(self, flight: Flight, tmp_path: Path) -> None:
+        fly_foreign_trigger_then_cancel(flight, tmp_path)
+
+    def test_sigterm_during_the_descent_hands_back_before_exit(self, flight: Flight, tmp_path: Path) -> None:
+        fly_sigterm_during_descent(flight, tmp_path)
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@contextmanager
+def sitl_flight(name: str, profile: Profile, tmp: Path, params_env: str, test_params: str) -> Iterator[Flight]:
+    """The autopilot `name` of the SITL folder, started with riskland's shipped parameter file
+    (as a user loads it) plus `test_params`, and a ground station flying it."""
+    folder = sitl_folder(name)
+    shipped = next((REPO / "sitl_configs" / name).glob("riskland.par*"))
+    params = tmp / f"riskland-test{shipped.suffix}"
+    params.write_text(shipped.read_text() + "\n" + test_params + "\n")
+    with running_autopilot(folder, {params_env: str(params), "RUN_DIR": ""}):
+        flight = Flight(profile)
+        try:
+            yield flight
+        finally:
+            flight.close()

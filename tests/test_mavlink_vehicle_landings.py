@@ -9,11 +9,10 @@ import dataclasses
 import subprocess
 import sys
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
-from sitl import ARDUPILOT, PX4, Flight, fly_foreign_trigger_then_cancel, fly_nominal_landing, fly_sigterm_during_descent, free_udp_port
+from sitl import ARDUPILOT, PX4, Flight, FlightScenarios, free_udp_port
 
 PROFILES = {"px4": PX4, "ardupilot": ARDUPILOT}
 
@@ -42,13 +41,5 @@ def flight(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFact
         vehicle.wait(timeout=10)
 
 
-def test_the_trigger_command_lands_it_safely(flight: Flight, tmp_path: Path) -> None:
-    fly_nominal_landing(flight, tmp_path)
-
-
-def test_a_foreign_trigger_is_ignored_and_the_cancel_hands_back(flight: Flight, tmp_path: Path) -> None:
-    fly_foreign_trigger_then_cancel(flight, tmp_path)
-
-
-def test_sigterm_during_the_descent_hands_back_before_exit(flight: Flight, tmp_path: Path) -> None:
-    fly_sigterm_during_descent(flight, tmp_path)
+class TestSimVehicle(FlightScenarios):
+    pass

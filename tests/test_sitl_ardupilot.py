@@ -13,47 +13,17 @@ from pathlib import Path
 
 import pytest
 
-from sitl import (
-    ARDUPILOT,
-    Flight,
-    fly_foreign_trigger_then_cancel,
-    fly_nominal_landing,
-    fly_sigterm_during_descent,
-    landings,
-    mode_after,
-    running_autopilot,
-    serving,
-    sitl_folder,
-    static_truth,
-)
-
-REPO = Path(__file__).resolve().parents[1]
+from sitl import ARDUPILOT, Flight, FlightScenarios, landings, mode_after, serving, sitl_flight, static_truth
 
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Flight]:
-    folder = sitl_folder("ardupilot")
-    # The shipped parameter file, as a user loads it; no dataflash logs in tests.
-    params = tmp_path_factory.mktemp("ardupilot") / "riskland-test.parm"
-    params.write_text((REPO / "sitl_configs/ardupilot/riskland.parm").read_text() + "\nLOG_BACKEND_TYPE 0\n")
-    with running_autopilot(folder, {"SITL_EXTRA_PARAMS": str(params)}):
-        f = Flight(ARDUPILOT)
-        try:
-            yield f
-        finally:
-            f.close()
+    with sitl_flight("ardupilot", ARDUPILOT, tmp_path_factory.mktemp("ardupilot"), "SITL_EXTRA_PARAMS", "LOG_BACKEND_TYPE 0") as f:  # no dataflash logs
+        yield f
 
 
-def test_the_trigger_command_lands_it_safely(flight: Flight, tmp_path: Path) -> None:
-    fly_nominal_landing(flight, tmp_path)
-
-
-def test_a_foreign_trigger_is_ignored_and_the_cancel_hands_back(flight: Flight, tmp_path: Path) -> None:
-    fly_foreign_trigger_then_cancel(flight, tmp_path)
-
-
-def test_sigterm_during_the_descent_hands_back_before_exit(flight: Flight, tmp_path: Path) -> None:
-    fly_sigterm_during_descent(flight, tmp_path)
+class TestArduPilot(FlightScenarios):
+    pass
 
 
 def test_the_battery_failsafe_land_is_taken_over_and_lands_safely(flight: Flight, tmp_path: Path) -> None:
