@@ -79,3 +79,27 @@ def test_serve_refuses_a_bad_configuration_before_it_connects(tmp_path: Path, ca
     assert main(["serve", "--config", str(config)]) == 2
     assert words in capsys.readouterr().err
 
+
+
+def test_serve_refuses_a_log_folder_it_cannot_write(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "taken").write_text("a file, not a folder")
+    config = tmp_path / "site.toml"
+    config.write_text(f'[log]\ndir = "{tmp_path / "taken" / "logs"}"\n')
+    assert main(["serve", "--config", str(config)]) == 2
+    assert "log.dir: cannot write the flight log in" in capsys.readouterr().err
+
+
+def test_serve_stops_at_once_on_sigterm_while_it_waits_for_the_autopilot(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    config = tmp_path / "site.toml"
+    config.write_text(f'[link]\nurl = "udpin://127.0.0.1:{free_udp_port()}"\nconnect_timeout_s = 60\n[log]\ndir = "{tmp_path / "logs"}"\n')
+    proc = subprocess.Popen([sys.executable, "-m", "riskland.cli", "serve", "--config", str(config)], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while "connecting to the autopilot" not in (line := proc.stderr.readline()):
+        assert line and time.monotonic() < deadline, "serve never started connecting"
+    t = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == 0 and time.monotonic() - t < 5
+    proc.stderr.close()

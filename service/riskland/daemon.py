@@ -90,7 +90,11 @@ class Daemon:
         self.commander: OffboardCommander | None = None
         self.episode: Episode | None = None
         self.log_dir = Path(config.log.dir)
-        self.flight_log: DecisionLog | None = None
+        try:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            self.flight_log = DecisionLog(_unused_path(self.log_dir, f"flight-{utc_stamp(wall())}", ".jsonl"))
+        except OSError as err:
+            raise RisklandError(f"log.dir: cannot write the flight log in {self.log_dir} ({err.strerror})") from None
         self.landings: list[Path] = []
         self._failsafe: Trigger | None = None
         self._cancel = False
@@ -113,14 +117,18 @@ class Daemon:
             self._stop.set()
 
     async def run(self) -> None:
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.flight_log = DecisionLog(_unused_path(self.log_dir, f"flight-{utc_stamp(self.wall())}", ".jsonl"))
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGINT):
             with contextlib.suppress(NotImplementedError, RuntimeError):  # not on the main thread
                 loop.add_signal_handler(sig, self.request_stop, sig.name)
+        stop = asyncio.create_task(self._stop.wait())
         try:
-            await self._connect()
+            connect = asyncio.create_task(self._connect())
+            await asyncio.wait([stop, connect], return_when=asyncio.FIRST_COMPLETED)
+            if not connect.done():  # stopped while still connecting
+                connect.cancel()
+                return
+            connect.result()
             self._event("ready", url=str(self.link.url))
             self._tasks = [
                 asyncio.create_task(coro, name=name)
@@ -132,12 +140,12 @@ class Daemon:
                 )
             ]
             self._watchdog.start()
-            stop = asyncio.create_task(self._stop.wait())
             done, _ = await asyncio.wait([stop, *self._tasks], return_when=asyncio.FIRST_COMPLETED)
             for task in done:
                 if task is not stop and task.exception() is not None:
                     raise task.exception()  # type: ignore[misc]
         finally:
+            stop.cancel()
             await self._shutdown()
 
     async def _connect(self) -> None:
@@ -192,9 +200,8 @@ class Daemon:
             self.episode.notes.append(f"service stopped ({self._stop_reason or 'stop'}) in {state.value}")
             self._finish_episode(final_state=state.value)
         self._event("stopped", why=self._stop_reason)
-        if self.flight_log is not None:
-            self.flight_log.sync()
-            self.flight_log.close()
+        self.flight_log.sync()
+        self.flight_log.close()
         self.link.close()
         self._inference.shutdown(wait=False, cancel_futures=True)
 
@@ -340,8 +347,7 @@ class Daemon:
         last_status = self.clock()
         while True:
             await asyncio.sleep(1.0)
-            if self.flight_log is not None:
-                await asyncio.to_thread(self.flight_log.sync)
+            await asyncio.to_thread(self.flight_log.sync)
             now = self.clock()
             telemetry = self.tracker.latest()
             stale = telemetry is None or now - telemetry.t > 2.0
@@ -373,8 +379,6 @@ class Daemon:
         log.info("%s", "; ".join(parts))
 
     def _record(self, decision, telemetry: Telemetry | None, now: float) -> None:
-        if self.flight_log is None:
-            return
         in_emergency = self.episode is not None
         if in_emergency or decision.event is not None:
             self.flight_log.write(decision)
@@ -383,8 +387,7 @@ class Daemon:
             self._last_telemetry_record = now
 
     def _event(self, what: str, **fields: object) -> None:
-        if self.flight_log is not None:
-            self.flight_log.write_record({"kind": "event", "t": self.clock(), "what": what, **fields})
+        self.flight_log.write_record({"kind": "event", "t": self.clock(), "what": what, **fields})
 
     def _finish_episode(self, final_state: str | None = None) -> None:
         episode, self.episode = self.episode, None

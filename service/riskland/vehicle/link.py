@@ -134,9 +134,19 @@ class AutopilotLink:
                 self.mavsdk.add_any_connection_with_handle_and_forwarding(url, ForwardingOption.ON)
             except Exception as err:  # MAVSDK raises its own types, and RuntimeError for a bad device
                 raise LinkError(f"link.url: cannot open {url}: {err}") from None
-        self._loop = asyncio.get_running_loop()
-        self._loop.add_reader(self.conn.port.fileno(), self._readable, on_message, clock)
-        self.system = await asyncio.to_thread(self.mavsdk.first_autopilot, c.connect_timeout_s)
+        self._loop = loop = asyncio.get_running_loop()
+        loop.add_reader(self.conn.port.fileno(), self._readable, on_message, clock)
+        found: asyncio.Future = loop.create_future()
+
+        def on_result(system: Any) -> None:  # on MAVSDK's callback thread
+            loop.call_soon_threadsafe(lambda: found.done() or found.set_result(system))
+
+        # The callback form, so that a SIGTERM while waiting can cancel the wait.
+        handle = self.mavsdk.first_autopilot_async(c.connect_timeout_s, on_result)
+        try:
+            self.system = await found
+        finally:
+            self.mavsdk.cancel_first_autopilot(handle)
         if self.system is None:
             raise LinkError(f"no autopilot HEARTBEAT on {self.url} within {c.connect_timeout_s:g} s (link.connect_timeout_s)")
 
