@@ -161,7 +161,7 @@ def test_every_transition_fires_on_its_event(source: State, event: Event, target
     assert rig.state is target
     expected = EXPECTED_COMMAND.get((source, event))
     if target is State.ABORT:
-        expected = Command.LAND  # abort_mode's default
+        expected = Command.RELEASE if event is Event.TELEMETRY_LOST else Command.LAND  # abort_mode's default
     elif target is State.HANDBACK:
         expected = Command.RELEASE if event is Event.PILOT_TAKEOVER else Command.HOLD
     assert decision.command is (expected or Command.NONE)
@@ -213,7 +213,7 @@ def test_nan_telemetry_is_refused_naming_the_field_then_aborts_when_stale() -> N
     decision = rig.until(State.ABORT, lambda: rig.step(telemetry=replace(rig.telemetry(), yaw_rad=math.inf)))
     assert decision.event is Event.TELEMETRY_LOST
     assert decision.t - bad.t == pytest.approx(rig.config.lander.telemetry_timeout_s, abs=2 * DT)
-    assert decision.command is Command.LAND
+    assert decision.command is Command.RELEASE  # the autopilot's own failsafe acts
 
 
 def test_a_malformed_frame_is_refused_without_harm() -> None:

@@ -140,7 +140,9 @@ class LanderConfig:
     final_altitude_m: float = param(2.0, "Below it control is handed to the autopilot's own land mode.", lo=0.0, lo_open=True)
     takeover_timeout_s: float = param(3.0, "Abort if offboard control is not confirmed by then.", lo=0.0, lo_open=True)
     frame_timeout_s: float = param(1.0, "Abort after this long without a usable camera frame.", lo=0.0, lo_open=True)
-    telemetry_timeout_s: float = param(0.5, "Abort after this long without usable telemetry.", lo=0.0, lo_open=True)
+    telemetry_timeout_s: float = param(
+        1.0, "Abort after this long without usable telemetry, commanding nothing more: the link may be what failed, so the autopilot's own failsafe acts.", lo=0.0, lo_open=True
+    )
     search_timeout_s: float = param(20.0, "T: how long to look for a consistent safe spot before the policy applies.", lo=0.0, lo_open=True)
     no_spot_policy: str = param(
         "descend_best",
@@ -150,7 +152,7 @@ class LanderConfig:
     )
     climb_step_m: float = param(5.0, "Climb per application of the 'climb' policy.", lo=0.0, lo_open=True)
     ceiling_m: float = param(60.0, "Highest altitude the 'climb' policy may reach.", lo=0.0, lo_open=True)
-    abort_mode: str = param("land", "Autopilot mode handed control on ABORT.", choices=("land", "hold"))
+    abort_mode: str = param("land", "Autopilot mode handed control on ABORT (but for lost telemetry) and on a shutdown in control.", choices=("land", "hold"))
     cancel_mode: str = param("hold", "Autopilot mode handed control on an operator cancel.", choices=("land", "hold"))
 
 

@@ -255,7 +255,9 @@ class Lander:
         if target is State.TOUCHDOWN:
             return Command.LAND
         if target is State.ABORT:
-            return MODE_COMMAND[lc.abort_mode]
+            # Without telemetry the link itself may be down: stop commanding, and leave the
+            # vehicle to the autopilot's own setpoint-loss failsafe.
+            return Command.RELEASE if event is Event.TELEMETRY_LOST else MODE_COMMAND[lc.abort_mode]
         if target is State.HANDBACK:
             return Command.RELEASE if event is Event.PILOT_TAKEOVER else MODE_COMMAND[lc.cancel_mode]
         return Command.NONE
