@@ -456,6 +456,31 @@ def fly_sigterm_during_descent(flight: Flight, tmp: Path) -> None:
     gcs.wait("the autopilot's own landing", lambda s: not s.armed, 180)
 
 
+def fly_pilot_override(flight: Flight, tmp: Path) -> None:
+    """A mode change away from riskland's during the descent: it stops commanding within 0.5 s
+    and reports HANDBACK, and the pilot's mode stands."""
+    gcs, profile = flight.gcs, flight.profile
+    flight.hover_at(40)
+    with serving(flight, tmp, "override") as (proc, log_dir):
+        take_over(flight)
+        wait_for_state(log_dir, "DESCEND", 40)
+        t_switch = time.monotonic()  # the autopilot cannot switch before it is asked
+        flight.set_mode(profile.hover)
+        wait_for_state(log_dir, "HANDBACK", 5)
+        time.sleep(2.0)
+        assert gcs.snapshot().mode == profile.hover, "riskland took the vehicle back"
+        assert proc.poll() is None
+    records = read_flight_log(log_dir)
+    handback = next(r for r in records if r["kind"] == "decision" and r["state"] == "HANDBACK")
+    assert handback["event"] == "pilot_takeover" and handback["command"] == "release"
+    assert handback["t"] - t_switch < 0.5, f"handed back {handback['t'] - t_switch:.2f} s after the switch"
+    after = [r for r in records if r["kind"] == "decision" and r["t"] >= handback["t"]]
+    assert all(r["setpoint"] is None for r in after)
+    release = next(r for r in records if r["kind"] == "event" and r["what"] == "command" and r["command"] == "release")
+    assert release["error"] is None
+    assert landings(log_dir)[-1]["final_state"] == "HANDBACK" and landings(log_dir)[-1]["reason"] == "pilot_takeover"
+
+
 class FlightScenarios:
     """The scenarios every vehicle flies; a test module subclasses this as `Test…` and gives a
     module-scoped `flight` fixture."""
@@ -468,6 +493,9 @@ class FlightScenarios:
 
     def test_sigterm_during_the_descent_hands_back_before_exit(self, flight: Flight, tmp_path: Path) -> None:
         fly_sigterm_during_descent(flight, tmp_path)
+
+    def test_a_pilots_mode_change_during_the_descent_hands_back(self, flight: Flight, tmp_path: Path) -> None:
+        fly_pilot_override(flight, tmp_path)
 
 
 REPO = Path(__file__).resolve().parents[1]

@@ -8,11 +8,15 @@ from __future__ import annotations
 import dataclasses
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
-from sitl import ARDUPILOT, PX4, Flight, FlightScenarios, free_udp_port
+from riskland.emulation.mavlink_vehicle import DROP_COMPANION_LINK
+from riskland.vehicle.dialect import Autopilot
+from sitl import ARDUPILOT, PX4, Flight, FlightScenarios, free_udp_port, landings, read_flight_log, serving, take_over, wait_for_state
 
 PROFILES = {"px4": PX4, "ardupilot": ARDUPILOT}
 
@@ -42,4 +46,24 @@ def flight(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFact
 
 
 class TestSimVehicle(FlightScenarios):
-    pass
+    def test_a_lost_link_aborts_leaving_the_vehicle_to_its_own_failsafe(self, flight: Flight, tmp_path: Path) -> None:
+        gcs, profile = flight.gcs, flight.profile
+        flight.hover_at(40)
+        with serving(flight, tmp_path, "linkloss") as (proc, log_dir):
+            take_over(flight)
+            wait_for_state(log_dir, "DESCEND", 40)
+            t_drop = time.monotonic()
+            assert gcs.command_acked(DROP_COMPANION_LINK, 3.0) == 0  # the companion's link goes silent for 3 s
+            wait_for_state(log_dir, "ABORT", 5)
+            time.sleep(4.0)  # the link is back
+            assert proc.poll() is None, "riskland serve died with its link"
+            if profile.autopilot is Autopilot.PX4:  # the test vehicle keeps COM_OBL_RC_ACT 5
+                assert gcs.snapshot().mode == "AUTO.LOITER"
+        records = read_flight_log(log_dir)
+        abort = next(r for r in records if r["kind"] == "decision" and r["state"] == "ABORT")
+        assert abort["event"] == "telemetry_lost" and abort["command"] == "release"
+        # telemetry_timeout_s (1 s) after the last sample, which came at most a few frames before the drop
+        assert 0.9 <= abort["t"] - t_drop < 2.0
+        assert not any(r["kind"] == "event" and r["what"] == "command" and r["command"] in ("land", "hold") for r in records)
+        record = landings(log_dir)[-1]
+        assert record["final_state"] == "ABORT" and record["reason"] == "telemetry_lost"

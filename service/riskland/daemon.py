@@ -33,7 +33,7 @@ import numpy as np
 
 from riskland.camera.scene_source import SceneSource, open_scene
 from riskland.config import Config
-from riskland.control.lander import MODE_COMMAND, CONTROLLING, TERMINAL, Command, Lander, LanderInput, RiskFrame, State
+from riskland.control.lander import MODE_COMMAND, CONTROLLING, TERMINAL, Command, Event, Lander, LanderInput, RiskFrame, State
 from riskland.episode import Episode
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel
@@ -273,6 +273,8 @@ class Daemon:
         if decision.state is not self._last_state:
             self._status_line(decision.state, decision.event.value if decision.event else "", telemetry)
             self._last_state = decision.state
+            if decision.event is Event.TELEMETRY_LOST:
+                log.warning("telemetry lost for %g s: riskland stops commanding, and the autopilot's own failsafe acts", self.config.lander.telemetry_timeout_s)
         commander = self.commander
         if commander is not None and telemetry is not None and decision.setpoint is not None and not self._watchdog.fired:
             commander.stream(decision.setpoint, telemetry, now)

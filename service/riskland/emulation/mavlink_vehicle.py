@@ -20,7 +20,8 @@ It is system 1, component 1, and speaks as the chosen autopilot:
 It routes every message not addressed to itself between its links, as the autopilots do, so a
 ground station on the second link reaches the companion. Scheduled events inject what a flight
 can throw at the companion: a battery failsafe (LAND, system CRITICAL), a critical system state,
-a pilot's mode change, a link that goes silent for a while.
+a pilot's mode change, a companion link that goes silent for a while. A test drops that link
+on cue with MAV_CMD_USER_3 (param1: seconds) sent to the vehicle from another link.
 """
 
 from __future__ import annotations
@@ -63,13 +64,14 @@ _PARAMS = {Autopilot.PX4: {"MPC_THR_HOVER": 0.5, "COM_OF_LOSS_T": 1.0}, Autopilo
 _HOME = (47.397742, 8.545594, 488.0)  # lat, lon (degrees), altitude AMSL (m)
 _EARTH_RADIUS_M = 6_378_137.0
 _SETPOINT_FRESH_S = 0.5
+DROP_COMPANION_LINK = 31012  # MAV_CMD_USER_3
 
 
 @dataclass(frozen=True)
 class SimEvent:
     """Something that happens to the flight at `t` seconds: `battery` (failsafe, LAND),
-    `critical` (system status only), `mode` (a pilot selects `value`), `drop` (the links go
-    silent for `value` seconds)."""
+    `critical` (system status only), `mode` (a pilot selects `value`), `drop` (the companion
+    link goes silent both ways for `value` seconds)."""
 
     t: float
     kind: str
@@ -121,6 +123,12 @@ class MavlinkVehicle:
     log: Callable[[str], None] = lambda line: None
 
     def __post_init__(self) -> None:
+        for e in self.events:
+            if e.kind == "mode":
+                try:
+                    encode_mode(self.autopilot, e.value)
+                except ValueError as err:
+                    raise RisklandError(f"--at {e.t:g}:mode={e.value}: {err}") from None
         self.vehicle = EmulatedVehicle(self.start, self.dynamics)
         self.mode = _HOLD_MODE[self.autopilot]
         self.armed = self.start.altitude_m > 0
@@ -184,7 +192,8 @@ class MavlinkVehicle:
                 mav.autopilot_version_send(0xFFFF, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18)
 
     def _live_links(self) -> list[Any]:
-        return [] if self._t < self._silent_until else self.links
+        """The links that carry messages now: the companion's (the first) drops out while silent."""
+        return self.links[1:] if self._t < self._silent_until else self.links
 
     def _set_mode(self, mode: str, why: str) -> None:
         if mode == self.mode:
@@ -197,13 +206,14 @@ class MavlinkVehicle:
 
     # -- what it hears ------------------------------------------------------------------------
     def _receive(self) -> None:
-        for link in self._live_links():
+        live = self._live_links()
+        for link in self.links:
             for _ in range(1000):
                 msg = link.recv_msg()
                 if msg is None:
                     break
-                if msg.get_type() == "BAD_DATA":
-                    continue
+                if msg.get_type() == "BAD_DATA" or link not in live:
+                    continue  # a silent link loses what reaches it
                 self._route(msg, link)
                 target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
                 if target[0] in (0, 1) and target[1] in (0, 1):
@@ -225,7 +235,7 @@ class MavlinkVehicle:
         if kind == "SET_ATTITUDE_TARGET":
             self.target = _Target(self._t, *_euler(list(msg.q)), msg.thrust)
         elif kind == "COMMAND_LONG":
-            self._ack(link, msg, self._command(msg))
+            self._ack(link, msg, self._command(msg, link))
         elif kind in ("PARAM_REQUEST_READ", "PARAM_SET"):
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
             if kind == "PARAM_SET" and math.isfinite(msg.param_value):
@@ -233,8 +243,13 @@ class MavlinkVehicle:
             if name in self.params:
                 link.mav.param_value_send(name.encode(), self.params[name], 9, len(self.params), list(self.params).index(name))
 
-    def _command(self, msg: Any) -> int:
+    def _command(self, msg: Any, link: Any) -> int:
         c, p = msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        if c == DROP_COMPANION_LINK:
+            if link is self.links[0] or not p[0] > 0:
+                return RESULT_DENIED
+            self._apply(SimEvent(self._t, "drop", str(p[0])))
+            return RESULT_ACCEPTED
         if c == 176:  # DO_SET_MODE
             try:
                 mode = decode_mode(self.autopilot, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode_from_set_mode(self.autopilot, p[1], p[2]))
@@ -288,17 +303,19 @@ class MavlinkVehicle:
     # -- flying -------------------------------------------------------------------------------
     def _apply_events(self) -> None:
         while self._pending and self._pending[0].t <= self._t:
-            e = self._pending.pop(0)
-            self.log(f"{self._t:7.2f} s  event {e.kind}{'=' + e.value if e.value else ''}")
-            if e.kind == "battery":
-                self.critical, self.charge_state = True, 3
-                self._set_mode(_LAND_MODE[self.autopilot], "battery failsafe")
-            elif e.kind == "critical":
-                self.critical = True
-            elif e.kind == "mode":
-                self._set_mode(e.value, "pilot")
-            elif e.kind == "drop":
-                self._silent_until = self._t + float(e.value)
+            self._apply(self._pending.pop(0))
+
+    def _apply(self, e: SimEvent) -> None:
+        self.log(f"{self._t:7.2f} s  event {e.kind}{'=' + e.value if e.value else ''}")
+        if e.kind == "battery":
+            self.critical, self.charge_state = True, 3
+            self._set_mode(_LAND_MODE[self.autopilot], "battery failsafe")
+        elif e.kind == "critical":
+            self.critical = True
+        elif e.kind == "mode":
+            self._set_mode(e.value, "pilot")
+        elif e.kind == "drop":
+            self._silent_until = self._t + float(e.value)
 
     def _fly(self, dt: float) -> None:
         kind = decode_mode(self.autopilot, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, self.custom_mode).flight_mode

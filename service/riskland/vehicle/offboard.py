@@ -62,7 +62,7 @@ class OffboardCommander:
                 return self._failed(command.value, RuntimeError("no setpoint was streamed first"))
             return await self._call(command, self.offboard.start)
         if command is Command.RELEASE:
-            log.info("released control: the mode the pilot chose stands")
+            log.info("released control: riskland commands nothing more")
             error = None
         else:
             error = await self._call(command, self.action.land if command is Command.LAND else self.action.hold)
