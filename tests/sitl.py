@@ -320,11 +320,8 @@ def landings(log_dir: Path) -> list[dict]:
     return [json.loads(p.read_text()) for p in sorted(log_dir.glob("landing-*.json"))]
 
 
-def write_config(path: Path, profile: Profile, log_dir: Path) -> Path:
-    path.write_text(
-        f'[link]\nurl = "{profile.companion_url}"\n[camera]\nsource = "scene"\nscene = "builtin"\nseed = 0\n[log]\ndir = "{log_dir}"\n',
-        encoding="utf-8",
-    )
+def write_config(path: Path, profile: Profile, log_dir: Path, camera: str = 'source = "scene"\nscene = "builtin"\nseed = 0') -> Path:
+    path.write_text(f'[link]\nurl = "{profile.companion_url}"\n[camera]\n{camera}\n[log]\ndir = "{log_dir}"\n', encoding="utf-8")
     return path
 
 
@@ -333,12 +330,12 @@ TAKEOVER_LIMIT_S = 1.0
 
 
 @contextmanager
-def serving(flight: Flight, tmp: Path, name: str) -> Iterator[tuple[subprocess.Popen, Path]]:
+def serving(flight: Flight, tmp: Path, name: str, **config: str) -> Iterator[tuple[subprocess.Popen, Path]]:
     """`riskland serve` beside the autopilot, ready once the ground station sees its HEARTBEAT."""
     log_dir = tmp / name
     output = tmp / f"{name}.out"
     before = flight.gcs.snapshot().companion_heartbeats
-    with riskland_serve(write_config(tmp / f"{name}.toml", flight.profile, log_dir), output) as proc:
+    with riskland_serve(write_config(tmp / f"{name}.toml", flight.profile, log_dir, **config), output) as proc:
         deadline = time.monotonic() + 60
         # Ready: the ground station sees its HEARTBEAT, and it has the vehicle's position.
         while flight.gcs.snapshot().companion_heartbeats <= before or not any(r["kind"] == "telemetry" for r in _records(log_dir)):

@@ -16,7 +16,7 @@ import pytest
 
 from riskland.emulation.mavlink_vehicle import DROP_COMPANION_LINK
 from riskland.vehicle.dialect import Autopilot
-from sitl import ARDUPILOT, PX4, Flight, FlightScenarios, free_udp_port, landings, read_flight_log, serving, take_over, wait_for_state
+from sitl import ARDUPILOT, PX4, Flight, FlightScenarios, free_udp_port, landings, mode_after, read_flight_log, serving, take_over, wait_for_state
 
 PROFILES = {"px4": PX4, "ardupilot": ARDUPILOT}
 
@@ -45,6 +45,25 @@ def flight(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFact
         vehicle.wait(timeout=10)
 
 
+CLIP_S, CLIP_FPS = 10.0, 15.0
+
+
+def nadir_clip(path: Path) -> Path:
+    """What the camera sees hovering 40 m over the built-in scene's centre, as a video file."""
+    import cv2
+
+    from riskland.emulation.scene_camera import SceneCamera
+    from riskland.emulation.synthetic import generate_scene
+    from riskland.geometry import CameraModel, Pose
+
+    camera = SceneCamera(generate_scene(0), CameraModel())
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), CLIP_FPS, (640, 360))
+    for i in range(int(CLIP_S * CLIP_FPS)):
+        writer.write(camera.render(Pose.at(0.0, 0.0, 40.0), i / CLIP_FPS).image)
+    writer.release()
+    return path
+
+
 class TestSimVehicle(FlightScenarios):
     def test_a_lost_link_aborts_leaving_the_vehicle_to_its_own_failsafe(self, flight: Flight, tmp_path: Path) -> None:
         gcs, profile = flight.gcs, flight.profile
@@ -67,3 +86,29 @@ class TestSimVehicle(FlightScenarios):
         assert not any(r["kind"] == "event" and r["what"] == "command" and r["command"] in ("land", "hold") for r in records)
         record = landings(log_dir)[-1]
         assert record["final_state"] == "ABORT" and record["reason"] == "telemetry_lost"
+
+    def test_a_camera_that_stops_hands_back_to_the_land_mode(self, flight: Flight, tmp_path: Path) -> None:
+        """A real camera source (a video file through OpenCV) whose frames stop during the
+        emergency: the lander's frame timeout (1 s) hands back to the autopilot's land mode."""
+        gcs, profile = flight.gcs, flight.profile
+        clip = nadir_clip(tmp_path / "camera.avi")
+        flight.hover_at(40)
+        with serving(flight, tmp_path, "camera", camera=f'source = "file"\nuri = "{clip}"') as (proc, log_dir):
+            ready = next(r for r in read_flight_log(log_dir) if r["kind"] == "event" and r["what"] == "ready")
+            t_end = ready["first_frame_t"] + CLIP_S  # when the file runs out
+            assert time.monotonic() < t_end - 3.0, "riskland took too long to get ready for this clip"
+            time.sleep(t_end - 2.5 - time.monotonic())
+            take_over(flight)
+            wait_for_state(log_dir, "ABORT", 6)
+            seen = gcs.wait(f"{profile.land} after the camera stopped", lambda s: mode_after(s, t_end, {profile.land}) is not None, 3)
+            assert proc.poll() is None
+        records = read_flight_log(log_dir)
+        abort = next(r for r in records if r["kind"] == "decision" and r["state"] == "ABORT")
+        assert abort["event"] == "frame_timeout" and abort["command"] == "land"
+        frames = [r for r in records if r["kind"] == "decision" and r["frame"] is not None]
+        assert frames and frames[-1]["t"] < t_end + 0.2  # the last frame came from the file
+        assert 1.0 <= abort["t"] - frames[-1]["t"] < 1.5
+        assert mode_after(seen, t_end, {profile.land}) - abort["t"] < 1.0  # type: ignore[operator]
+        record = landings(log_dir)[-1]
+        assert record["final_state"] == "ABORT" and record["reason"] == "frame_timeout"
+        assert record["success"] is None and record["camera"] == "file"  # no labels to judge a real camera by

@@ -47,9 +47,14 @@ class CameraConfig:
     source: str = param(
         "scene",
         "Where `riskland serve` gets its frames: 'scene' renders camera.scene at the pose the autopilot reports "
-        "(SITL has no camera of its own).",
-        choices=("scene",),
+        "(SITL has no camera of its own); 'device' (V4L2), 'file', 'rtsp' or 'gstreamer' read camera.uri through OpenCV.",
+        choices=("scene", "device", "file", "rtsp", "gstreamer"),
     )
+    uri: str = param(
+        "", "What the OpenCV sources open: /dev/video0 (or its index), a video file, an rtsp:// URL, or a GStreamer pipeline ending in appsink."
+    )
+    loop: bool = param(False, "'file': play it again from the start when it ends. Off, its end is a camera lost.")
+    open_timeout_s: float = param(5.0, "A camera source that gives no frame within this long at start is an error.", lo=0.0, lo_open=True)
     scene: str = param("builtin", "The scene of the 'scene' source: 'builtin' (the synthetic block, seeded by camera.seed) or a scene manifest.")
     seed: int = param(0, "Seed of the built-in scene.", lo=0)
     origin_ne_m: tuple[float, float] = param(
@@ -306,6 +311,11 @@ def _cross_checks(config: Config) -> None:
         raise ConfigError("expansion.dilation_low_m: must not exceed expansion.dilation_high_m (k_d shrinks as the vehicle descends)")
     if config.link.setpoint_component_id == config.link.component_id:
         raise ConfigError("link.setpoint_component_id: must differ from link.component_id (MAVSDK keeps what is addressed to itself)")
+    cam = config.camera
+    if cam.source != "scene" and not cam.uri:
+        raise ConfigError(f"camera.uri: camera.source {cam.source!r} needs the device, file, URL or pipeline to open")
+    if cam.source != "scene" and config.perception.segmenter == "oracle":
+        raise ConfigError("perception.segmenter: the oracle reads a scene's labels; a real camera has none (use 'network')")
     if config.vehicle.min_thrust >= config.vehicle.max_thrust:
         raise ConfigError("vehicle.min_thrust: must be below vehicle.max_thrust")
     key = config.triggers.signing_key

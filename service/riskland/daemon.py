@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from riskland.camera.opencv_source import OpenCVSource
 from riskland.camera.scene_source import SceneSource, open_scene
 from riskland.config import Config
 from riskland.control.lander import MODE_COMMAND, CONTROLLING, TERMINAL, Command, Event, Lander, LanderInput, RiskFrame, State
@@ -83,8 +84,7 @@ class Daemon:
         self.tracker = TelemetryTracker(link.autopilot_system_id)
         self.monitor = TriggerMonitor(config.triggers, link.system_id, link.component_id, link.autopilot_system_id)
         self.lut = risk_lut(load_risk_table(config.perception.risk_table or None))
-        # Opened before the link, so a bad scene or model is an error before anything flies.
-        self.source = SceneSource(open_scene(config.camera), self.camera_model, config.camera.origin_ne_m)
+        # Opened before the link, so a bad scene, camera or model is an error before anything flies.
         self.segmenter = open_segmenter(config.perception)
         self.link = AutopilotLink(link, config.triggers.signing_key)
         self.commander: OffboardCommander | None = None
@@ -95,11 +95,19 @@ class Daemon:
             self.flight_log = DecisionLog(_unused_path(self.log_dir, f"flight-{utc_stamp(wall())}", ".jsonl"))
         except OSError as err:
             raise RisklandError(f"log.dir: cannot write the flight log in {self.log_dir} ({err.strerror})") from None
+        # The camera last: a real one starts its reader thread.
+        self._t0 = clock()
+        cam = config.camera
+        self.source: SceneSource | OpenCVSource = (
+            SceneSource(open_scene(cam), self.camera_model, cam.origin_ne_m, self._t0)
+            if cam.source == "scene"
+            else OpenCVSource(cam, (self.camera_model.width_px, self.camera_model.height_px), clock)
+        )
+        self.scene = self.source.scene if isinstance(self.source, SceneSource) else None
         self.landings: list[Path] = []
         self._failsafe: Trigger | None = None
         self._cancel = False
         self._frame: RiskFrame | None = None
-        self._t0 = clock()
         self._stop = asyncio.Event()
         self._stop_reason = ""
         self._tasks: list[asyncio.Task] = []
@@ -129,7 +137,8 @@ class Daemon:
                 connect.cancel()
                 return
             connect.result()
-            self._event("ready", url=str(self.link.url))
+            camera = {"camera": self.config.camera.source} | ({"uri": self.config.camera.uri, "first_frame_t": self.source.started_t} if isinstance(self.source, OpenCVSource) else {})
+            self._event("ready", url=str(self.link.url), **camera)
             self._tasks = [
                 asyncio.create_task(coro, name=name)
                 for name, coro in (
@@ -200,6 +209,8 @@ class Daemon:
             self.episode.notes.append(f"service stopped ({self._stop_reason or 'stop'}) in {state.value}")
             self._finish_episode(final_state=state.value)
         self._event("stopped", why=self._stop_reason)
+        if isinstance(self.source, OpenCVSource):
+            self.source.close()
         self.flight_log.sync()
         self.flight_log.close()
         self.link.close()
@@ -262,7 +273,7 @@ class Daemon:
         if failsafe is not None and self.lander.state is State.STANDBY:
             status = self.tracker.status
             self.episode = Episode(now, {"kind": failsafe.kind, "source": list(failsafe.source), "detail": failsafe.detail}, status.autopilot.value if status else "", telemetry)
-            if telemetry is not None and not self.source.covers(telemetry.north_m, telemetry.east_m):
+            if isinstance(self.source, SceneSource) and telemetry is not None and not self.source.covers(telemetry.north_m, telemetry.east_m):
                 note = "the vehicle is outside the camera's scene: its frames show no ground (check camera.origin_ne_m)"
                 log.warning("%s", note)
                 self.episode.notes.append(note)
@@ -313,15 +324,16 @@ class Daemon:
             await asyncio.sleep(max(period - (self.clock() - started), 0.0))
 
     def _perceive(self, t: float) -> RiskFrame | None:
-        """The frame captured at `t`, segmented, with the pose at `t` from the telemetry's ring
-        buffer; None while there is no recent pose for that time. The scene source renders its frame
-        at that very pose."""
+        """The newest frame, segmented, with the pose at its capture time from the telemetry's
+        ring buffer (the scene source renders its frame at that very pose); None without a new
+        frame or recent telemetry."""
         latest = self.tracker.latest()
-        pose = self.tracker.pose_at(t)
-        if pose is None or latest is None or t - latest.t > self.config.lander.telemetry_timeout_s:
+        if latest is None or t - latest.t > self.config.lander.telemetry_timeout_s:
             return None
-        view = self.source.capture(pose, t - self._t0)
-        return RiskFrame(t, self.segmenter.risk(view), pose)
+        view = self.source.grab(t, self.tracker.pose_at)
+        if view is None:
+            return None
+        return RiskFrame(view.t, self.segmenter.risk(view), view.pose)
 
     def _plot(self, episode: Episode, summary: dict, path: Path) -> None:
         track = np.array(episode.track)
@@ -330,9 +342,9 @@ class Daemon:
         if touchdown is not None:
             touchdown = (touchdown[0] - self.config.camera.origin_ne_m[0], touchdown[1] - self.config.camera.origin_ne_m[1])
         verdict = {True: "success", False: "FAILED", None: "no labels to judge by"}[summary["success"]] if summary["landed"] else summary["final_state"]
-        title = f"{summary['autopilot']}, {self.source.scene.name}: {verdict}, {summary['time_s'] or float('nan'):.1f} s after the {summary['trigger']['kind']} trigger"
+        title = f"{summary['autopilot']}, {summary['scene']}: {verdict}, {summary['time_s'] or float('nan'):.1f} s after the {summary['trigger']['kind']} trigger"
         try:
-            plot_trajectory(self.source.scene, track, touchdown, summary["success"], path, title)
+            plot_trajectory(self.scene, track, touchdown, summary["success"], path, title)
         except Exception:
             log.exception("could not draw %s", path)
 
@@ -398,13 +410,14 @@ class Daemon:
         if episode is None:
             return
         truth = None
-        if episode.touchdown is not None:
+        if episode.touchdown is not None and isinstance(self.source, SceneSource):
             t = episode.touchdown
             truth = self.source.truth((t.north_m, t.east_m), (episode.t_touchdown or self.clock()) - self._t0, self.lut, self.config.risk.high_level)
         summary = {
-            **episode.summary(truth, judged=self.source.scene.labels is not None),
-            "scene": self.source.scene.name,
-            "dynamic": self.source.scene.dynamic,
+            **episode.summary(truth, judged=self.scene is not None and self.scene.labels is not None),
+            "scene": self.scene.name if self.scene else None,
+            "camera": self.config.camera.source,
+            "dynamic": self.scene.dynamic if self.scene else None,
             "controlled": True,
             "segmenter": self.segmenter.name,
             "seed": self.config.camera.seed,
@@ -414,7 +427,7 @@ class Daemon:
         path = _unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json")
         path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         self.landings.append(path)
-        if len(episode.track) >= 2:
+        if len(episode.track) >= 2 and self.scene is not None:
             # The picture takes a few hundred ms: off the event loop.
             asyncio.get_running_loop().run_in_executor(None, self._plot, episode, summary, path.with_suffix(".png"))
         self._event("landing", path=str(path), **summary)

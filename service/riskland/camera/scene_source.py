@@ -9,6 +9,7 @@ scene's centre lies at `camera.origin_ne_m` in the autopilot's local NED frame.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -28,10 +29,18 @@ def open_scene(config: CameraConfig) -> Scene:
 
 
 class SceneSource:
-    def __init__(self, scene: Scene, camera: CameraModel, origin_ne_m: tuple[float, float]) -> None:
+    def __init__(self, scene: Scene, camera: CameraModel, origin_ne_m: tuple[float, float], t0: float = 0.0) -> None:
         self.scene = scene
         self.camera = SceneCamera(scene, camera)
         self.origin = np.asarray(origin_ne_m, float)
+        self.t0 = t0  # the daemon's time at the scene's t = 0
+
+    def grab(self, now: float, pose_at: Callable[[float], Pose | None]) -> SceneView | None:
+        """The frame captured now, rendered at the pose of now; its `pose` is that local one."""
+        pose = pose_at(now)
+        if pose is None:
+            return None
+        return replace(self.capture(pose, now - self.t0), pose=pose)
 
     def to_scene(self, pose: Pose) -> Pose:
         """A local NED pose in the scene's frame, whose origin is the scene's centre."""

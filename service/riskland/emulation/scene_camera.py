@@ -30,7 +30,7 @@ _AGENT_BGR = {
 @dataclass(frozen=True)
 class SceneView:
     image: np.ndarray  # BGR uint8
-    labels: np.ndarray  # class ids; NO_GROUND outside the scene
+    labels: np.ndarray | None  # class ids, NO_GROUND outside the scene; None from a real camera
     pose: Pose
     t: float
 

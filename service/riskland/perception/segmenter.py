@@ -193,9 +193,11 @@ class NetworkSegmenter:
 
     def risk(self, view) -> np.ndarray:
         """The emulation loop's segmenter interface: risk of a scene view, from its pixels only.
-        Where the view shows no ground (outside the scene) it stays UNKNOWN."""
+        Where the view shows no ground (outside the scene) it stays UNKNOWN; a real camera's
+        frame has no such pixels."""
         risk = self.risk_image(view.image)
-        risk[view.labels == NO_GROUND] = UNKNOWN
+        if view.labels is not None:
+            risk[view.labels == NO_GROUND] = UNKNOWN
         return risk
 
 

@@ -1,0 +1,95 @@
+"""The OpenCV frame sources: a video file plays at its own rate, only the newest frame is kept,
+and a source that cannot give frames is an error at start that names it."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from riskland.camera.opencv_source import CameraError, OpenCVSource
+from riskland.config import CameraConfig
+from riskland.geometry import Pose
+
+POSE = Pose.at(0.0, 0.0, 30.0)
+
+
+def write_video(path: Path, frames: int, fps: float, size: tuple[int, int] = (320, 180)) -> Path:
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, size)
+    for i in range(frames):
+        writer.write(np.full((size[1], size[0], 3), (i * 10) % 256, np.uint8))
+    writer.release()
+    return path
+
+
+def source(uri: Path | str, kind: str = "file", **config: object) -> OpenCVSource:
+    return OpenCVSource(CameraConfig(source=kind, uri=str(uri), **config), (640, 360))
+
+
+def collect(src: OpenCVSource, seconds: float) -> list[float]:
+    """The capture times of the frames handed out while polling for `seconds`."""
+    times, deadline = [], time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        view = src.grab(time.monotonic(), lambda t: POSE)
+        if view is not None:
+            times.append(view.t)
+            assert view.image.shape == (360, 640, 3) and view.labels is None and view.pose == POSE
+        time.sleep(0.005)
+    return times
+
+
+def test_a_file_plays_at_its_own_frame_rate_then_ends(tmp_path: Path) -> None:
+    src = source(write_video(tmp_path / "clip.avi", 12, 10.0))
+    try:
+        times = collect(src, 2.0)
+    finally:
+        src.close()
+    assert 11 <= len(times) <= 12 and src.ended  # every frame, each handed out once
+    assert np.median(np.diff(times)) == pytest.approx(0.1, abs=0.02)
+    assert times[-1] - times[0] == pytest.approx(1.1, abs=0.15)
+
+
+def test_a_looping_file_goes_on_after_its_end(tmp_path: Path) -> None:
+    src = source(write_video(tmp_path / "clip.avi", 5, 20.0), loop=True)
+    try:
+        times = collect(src, 0.8)
+    finally:
+        src.close()
+    assert len(times) >= 12 and not src.ended
+
+
+def test_no_frame_is_handed_out_without_a_pose_for_its_time(tmp_path: Path) -> None:
+    src = source(write_video(tmp_path / "clip.avi", 3, 10.0))
+    try:
+        assert src.grab(time.monotonic(), lambda t: None) is None
+        assert src.grab(time.monotonic(), lambda t: POSE) is not None  # still the newest, now it has a pose
+        assert src.grab(time.monotonic(), lambda t: POSE) is None  # not twice
+    finally:
+        src.close()
+
+
+@pytest.mark.parametrize(
+    "make, kind, words",
+    [
+        (lambda d: d / "missing.avi", "file", "no such video file"),
+        (lambda d: (d / "notes.txt").write_text("not a video") and d / "notes.txt", "file", "notes.txt"),
+        (lambda d: "/dev/video97", "device", "cannot open '/dev/video97' as a device source"),
+    ],
+)
+def test_a_dead_source_is_an_error_at_start_naming_it(tmp_path: Path, make, kind: str, words: str) -> None:
+    with pytest.raises(CameraError, match=words):
+        source(make(tmp_path), kind)
+
+
+@pytest.mark.skipif("GStreamer:                   YES" in cv2.getBuildInformation(), reason="this OpenCV build has GStreamer")
+def test_gstreamer_without_it_in_opencv_says_so() -> None:
+    with pytest.raises(CameraError, match="this OpenCV build has no GStreamer"):
+        source("videotestsrc ! appsink", "gstreamer")
+
+
+def test_frames_of_another_shape_than_the_camera_model_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(CameraError, match="camera.width_px/height_px: the model is 640×360, but .* gives 320×320"):
+        source(write_video(tmp_path / "square.avi", 3, 10.0, (320, 320)))
