@@ -6,6 +6,8 @@ vehicle's second link sends the triggers and judges by the vehicle's telemetry. 
 from __future__ import annotations
 
 import dataclasses
+import json
+import socket
 import subprocess
 import sys
 import time
@@ -16,7 +18,7 @@ import pytest
 
 from riskland.emulation.mavlink_vehicle import DROP_COMPANION_LINK
 from riskland.vehicle.dialect import Autopilot
-from sitl import ARDUPILOT, PX4, Flight, FlightScenarios, free_udp_port, landings, mode_after, read_flight_log, serving, take_over, wait_for_state
+from sitl import ARDUPILOT, CANCEL, PX4, Flight, FlightScenarios, free_udp_port, landings, mode_after, read_flight_log, serving, take_over, wait_for_state
 
 PROFILES = {"px4": PX4, "ardupilot": ARDUPILOT}
 
@@ -46,6 +48,7 @@ def flight(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFact
 
 
 CLIP_S, CLIP_FPS = 10.0, 15.0
+FUZZ_DATAGRAMS = 3000
 
 
 def nadir_clip(path: Path) -> Path:
@@ -65,6 +68,35 @@ def nadir_clip(path: Path) -> Path:
 
 
 class TestSimVehicle(FlightScenarios):
+    def test_garbage_on_its_link_neither_stops_it_nor_blocks_a_later_trigger(self, flight: Flight, tmp_path: Path) -> None:
+        """Random datagrams, truncated frames and fuzzed MAVLink straight into the port riskland's
+        MAVSDK listens on: it keeps running, and a valid trigger afterwards still takes over."""
+        from hypothesis import HealthCheck, given, settings
+
+        from mavlink_fuzz import datagram
+
+        flight.hover_at(40)
+        port = int(flight.profile.companion_url.rsplit(":", 1)[1])
+        sent = []
+        with serving(flight, tmp_path, "fuzz") as (proc, log_dir), socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+
+            @settings(max_examples=FUZZ_DATAGRAMS, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+            @given(datagram())
+            def send(data: bytes) -> None:
+                sock.sendto(data, ("127.0.0.1", port))
+                sent.append(len(data))
+
+            send()
+            time.sleep(1.0)
+            assert proc.poll() is None, "riskland serve died of the noise"
+            take_over(flight)  # the valid trigger still works
+            wait_for_state(log_dir, "SEARCH", 5)
+            flight.gcs.trigger(CANCEL)
+            wait_for_state(log_dir, "HANDBACK", 5)
+        (tmp_path / "measured.json").write_text(json.dumps({"datagrams": len(sent), "bytes": sum(sent)}))
+        assert len(sent) == FUZZ_DATAGRAMS
+        assert any(r["kind"] == "decision" and r["state"] == "TAKEOVER" for r in read_flight_log(log_dir))
+
     def test_a_lost_link_aborts_leaving_the_vehicle_to_its_own_failsafe(self, flight: Flight, tmp_path: Path) -> None:
         gcs, profile = flight.gcs, flight.profile
         flight.hover_at(40)

@@ -137,7 +137,9 @@ class Daemon:
                 connect.cancel()
                 return
             connect.result()
-            camera = {"camera": self.config.camera.source} | ({"uri": self.config.camera.uri, "first_frame_t": self.source.started_t} if isinstance(self.source, OpenCVSource) else {})
+            camera: dict[str, object] = {"camera": self.config.camera.source}
+            if isinstance(self.source, OpenCVSource):
+                camera.update(uri=self.config.camera.uri, first_frame_t=self.source.started_t)
             self._event("ready", url=str(self.link.url), **camera)
             self._tasks = [
                 asyncio.create_task(coro, name=name)
@@ -219,7 +221,7 @@ class Daemon:
     # -- messages -----------------------------------------------------------------------------
     def _on_message(self, msg: Any, t: float) -> None:
         problem = self.tracker.feed(msg, t)
-        if problem and self.tracker.rejected in (1, 10, 100, 1000) or problem and self.tracker.rejected % 10000 == 0:
+        if problem and str(self.tracker.rejected).rstrip("0") == "1":  # the 1st, 10th, 100th…: a flood stays readable
             log.warning("refused telemetry (%d so far): %s", self.tracker.rejected, problem)
         if msg.get_type() == "STATUSTEXT" and self.tracker.from_autopilot(msg):
             log.info("autopilot says: %s", msg.text)

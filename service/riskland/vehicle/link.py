@@ -84,15 +84,29 @@ def open_mavlink(device: str, **kwargs: Any) -> Any:
     return mavutil.mavlink_connection(device, dialect="all", **kwargs)
 
 
-def _forward_mavsdk_log() -> None:
-    """MAVSDK's core prints its own log to stdout; riskland's log takes its warnings instead."""
+def _forward_mavsdk_log(clock: Callable[[], float], quiet_s: float = 10.0) -> None:
+    """MAVSDK's core prints its own log to stdout; riskland's log takes its warnings instead,
+    each text at most once per `quiet_s` with a count of the repeats, so a noisy link cannot
+    flood the journal."""
+    import threading
+
     from mavsdk.logging import LogLevel, log_subscribe
 
     levels = {LogLevel.WARN: logging.WARNING, LogLevel.ERROR: logging.ERROR}
+    last: dict[str, tuple[float, int]] = {}  # text: (when last logged, repeats since)
+    lock = threading.Lock()
 
     def forward(level: LogLevel, message: str, file: str | None, line: int) -> bool:
-        if level in levels:
-            logging.getLogger("riskland.mavsdk").log(levels[level], "%s", message)
+        if level not in levels:
+            return True
+        now = clock()
+        with lock:
+            when, repeats = last.get(message, (-quiet_s, 0))
+            if now - when < quiet_s:
+                last[message] = (when, repeats + 1)
+                return True
+            last[message] = (now, 0)
+        logging.getLogger("riskland.mavsdk").log(levels[level], "%s%s", message, f" (and {repeats} more in {quiet_s:g} s)" if repeats else "")
         return True
 
     log_subscribe(forward)
@@ -119,7 +133,7 @@ class AutopilotLink:
         from mavsdk.mavsdk import Configuration, Mavsdk
 
         c = self.config
-        _forward_mavsdk_log()
+        _forward_mavsdk_log(clock)
         # Port 0: the system picks a free loopback port, so no two services collide on one.
         self.conn = open_mavlink("udpin:127.0.0.1:0", source_system=c.system_id, source_component=c.component_id, robust_parsing=True)
         if self._signing_key:
