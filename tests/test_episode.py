@@ -25,9 +25,9 @@ def test_a_landing_records_where_when_and_how_fast_the_takeover_was() -> None:
     e.observe(decision(10.0, State.TAKEOVER, Event.FAILSAFE), None)
     e.observe(decision(10.4, State.SEARCH, Event.OFFBOARD_CONFIRMED), None)
     e.observe(decision(12.0, State.DESCEND, Event.SPOT_CONSISTENT), None)
-    assert not e.over
+    assert e.final is None
     e.observe(decision(40.5, State.LANDED, Event.TOUCHED_DOWN, "touched_down"), Telemetry(-3.456, 7.0, 0.0, t=40.5, landed=True))
-    assert e.over
+    assert e.final is not None
     record = e.summary(TouchdownTruth(True, 2.345, 0), judged=True)
     assert DEMO_SUMMARY_KEYS <= record.keys()
     assert record["landed"] and record["success"] is True and record["final_state"] == "LANDED" and record["reason"] == "touched_down"

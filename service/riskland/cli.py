@@ -284,8 +284,6 @@ def _cmd_sim_vehicle(args: argparse.Namespace) -> int:
         if link.scheme not in ("udpin", "udpout"):
             raise RisklandError(f"{flag}: the test vehicle speaks UDP (udpout://HOST:PORT or udpin://HOST:PORT), got {url!r}")
         links.append(open_mavlink(link.pymavlink()[0], source_system=1, source_component=1, robust_parsing=True))
-    for link in links:
-        link.port.setblocking(False)
     north, east, altitude = args.start
     if not (altitude > 0 and math.isfinite(north) and math.isfinite(east)):
         raise RisklandError(f"--start: need finite X Y and an altitude > 0, got {north} {east} {altitude}")

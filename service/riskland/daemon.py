@@ -42,12 +42,12 @@ from riskland.perception.classes import load_risk_table, risk_lut
 from riskland.perception.segmenter import open_segmenter
 from riskland.recording import DecisionLog, plain
 from riskland.telemetry import Telemetry
+from riskland.trajectory_plot import plot_trajectory
 from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, climb_thrust
 from riskland.vehicle.link import AutopilotLink
 from riskland.vehicle.offboard import OffboardCommander
 from riskland.vehicle.telemetry import TelemetryTracker
 from riskland.vehicle.triggers import Action, Trigger, TriggerMonitor
-from riskland.trajectory_plot import plot_trajectory
 from riskland.watchdog import ControlWatchdog
 
 log = logging.getLogger("riskland")
@@ -96,15 +96,13 @@ class Daemon:
         except OSError as err:
             raise RisklandError(f"log.dir: cannot write the flight log in {self.log_dir} ({err.strerror})") from None
         # The camera last: a real one starts its reader thread.
-        self._t0 = clock()
         cam = config.camera
         self.source: SceneSource | OpenCVSource = (
-            SceneSource(open_scene(cam), self.camera_model, cam.origin_ne_m, self._t0)
+            SceneSource(open_scene(cam), self.camera_model, cam.origin_ne_m, clock())
             if cam.source == "scene"
             else OpenCVSource(cam, (self.camera_model.width_px, self.camera_model.height_px), clock)
         )
         self.scene = self.source.scene if isinstance(self.source, SceneSource) else None
-        self.landings: list[Path] = []
         self._failsafe: Trigger | None = None
         self._cancel = False
         self._frame: RiskFrame | None = None
@@ -337,16 +335,14 @@ class Daemon:
             return None
         return RiskFrame(view.t, self.segmenter.risk(view), view.pose)
 
-    def _plot(self, episode: Episode, summary: dict, path: Path) -> None:
+    def _plot(self, source: SceneSource, episode: Episode, summary: dict, path: Path) -> None:
         track = np.array(episode.track)
-        track[:, 1:3] -= np.asarray(self.config.camera.origin_ne_m)  # into the scene's frame
-        touchdown = summary["touchdown_xy_m"]
-        if touchdown is not None:
-            touchdown = (touchdown[0] - self.config.camera.origin_ne_m[0], touchdown[1] - self.config.camera.origin_ne_m[1])
+        track[:, 1:3] -= source.origin  # into the scene's frame
+        touchdown = summary["touchdown_xy_m"] and source.to_scene(*summary["touchdown_xy_m"])
         verdict = {True: "success", False: "FAILED", None: "no labels to judge by"}[summary["success"]] if summary["landed"] else summary["final_state"]
         title = f"{summary['autopilot']}, {summary['scene']}: {verdict}, {summary['time_s'] or float('nan'):.1f} s after the {summary['trigger']['kind']} trigger"
         try:
-            plot_trajectory(self.scene, track, touchdown, summary["success"], path, title)
+            plot_trajectory(source.scene, track, touchdown, summary["success"], path, title)
         except Exception:
             log.exception("could not draw %s", path)
 
@@ -414,7 +410,7 @@ class Daemon:
         truth = None
         if episode.touchdown is not None and isinstance(self.source, SceneSource):
             t = episode.touchdown
-            truth = self.source.truth((t.north_m, t.east_m), (episode.t_touchdown or self.clock()) - self._t0, self.lut, self.config.risk.high_level)
+            truth = self.source.truth((t.north_m, t.east_m), episode.t_touchdown or self.clock(), self.lut, self.config.risk.high_level)
         summary = {
             **episode.summary(truth, judged=self.scene is not None and self.scene.labels is not None),
             "scene": self.scene.name if self.scene else None,
@@ -428,10 +424,9 @@ class Daemon:
             summary["final_state"], summary["reason"] = final_state, self._stop_reason or "stop"
         path = _unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json")
         path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-        self.landings.append(path)
-        if len(episode.track) >= 2 and self.scene is not None:
+        if len(episode.track) >= 2 and isinstance(self.source, SceneSource):
             # The picture takes a few hundred ms: off the event loop.
-            asyncio.get_running_loop().run_in_executor(None, self._plot, episode, summary, path.with_suffix(".png"))
+            asyncio.get_running_loop().run_in_executor(None, self._plot, self.source, episode, summary, path.with_suffix(".png"))
         self._event("landing", path=str(path), **summary)
         verdict = {True: "safely", False: "on a hazard", None: "(no labels to judge by)"}[summary["success"]] if summary["landed"] else "did not land"
         log.info("%s %s: %s; wrote %s", summary["final_state"], verdict, summary.get("reason") or "", path)

@@ -46,10 +46,6 @@ class Episode:
         if decision.state in TERMINAL:
             self.final = decision
 
-    @property
-    def over(self) -> bool:
-        return self.final is not None
-
     def summary(self, truth: TouchdownTruth | None, judged: bool) -> dict[str, object]:
         """`truth`: what the touchdown hit, when there are labels to judge it by (`judged`)."""
         landed = self.touchdown is not None

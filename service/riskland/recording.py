@@ -44,7 +44,6 @@ def decision_to_dict(decision: LanderDecision) -> dict[str, Any]:
     return {"schema": SCHEMA_VERSION, "kind": "decision", **plain(decision)}
 
 
-
 def _tuple_or_none(value: Any) -> tuple | None:
     return None if value is None else tuple(value)
 

@@ -55,7 +55,6 @@ class OpenCVSource:
         self._latest: Frame | None = None
         self._served_t = -1.0
         self._stop = threading.Event()
-        self.frames = 0
         self.ended = False
         self._capture = _capture(config)
         if not self._capture.isOpened():
@@ -83,7 +82,6 @@ class OpenCVSource:
         frame = Frame(self._clock(), image)
         with self._lock:
             self._latest = frame
-            self.frames += 1
 
     def _read(self) -> None:
         start, n = self._clock(), 1

@@ -35,28 +35,26 @@ class SceneSource:
         self.origin = np.asarray(origin_ne_m, float)
         self.t0 = t0  # the daemon's time at the scene's t = 0
 
+    def to_scene(self, north_m: float, east_m: float) -> tuple[float, float]:
+        """A local NED point in the scene's frame, whose origin is the scene's centre."""
+        return north_m - float(self.origin[0]), east_m - float(self.origin[1])
+
     def grab(self, now: float, pose_at: Callable[[float], Pose | None]) -> SceneView | None:
         """The frame captured now, rendered at the pose of now; its `pose` is that local one."""
         pose = pose_at(now)
         if pose is None:
             return None
-        return replace(self.capture(pose, now - self.t0), pose=pose)
-
-    def to_scene(self, pose: Pose) -> Pose:
-        """A local NED pose in the scene's frame, whose origin is the scene's centre."""
-        return replace(pose, north_m=pose.north_m - self.origin[0], east_m=pose.east_m - self.origin[1])
-
-    def capture(self, pose: Pose, scene_t: float) -> SceneView:
-        """The frame seen from a local NED pose, with the scene at time `scene_t`."""
-        return self.camera.render(self.to_scene(pose), scene_t)
+        north, east = self.to_scene(pose.north_m, pose.east_m)
+        return replace(self.camera.render(replace(pose, north_m=north, east_m=east), now - self.t0), pose=pose)
 
     def covers(self, north_m: float, east_m: float) -> bool:
         half_ns, half_ew = (e / 2 for e in self.scene.extent_m)
-        return abs(north_m - self.origin[0]) <= half_ns and abs(east_m - self.origin[1]) <= half_ew
+        north, east = self.to_scene(north_m, east_m)
+        return abs(north) <= half_ns and abs(east) <= half_ew
 
-    def truth(self, touchdown_ne: tuple[float, float], scene_t: float, risk_lut: np.ndarray, high_level: int) -> TouchdownTruth | None:
-        """What a touchdown at a local NED point hit in the scene's labels; None without labels."""
+    def truth(self, touchdown_ne: tuple[float, float], t: float, risk_lut: np.ndarray, high_level: int) -> TouchdownTruth | None:
+        """What a touchdown at a local NED point, at the daemon's time `t`, hit in the scene's
+        labels; None without labels."""
         if self.scene.labels is None or not all(math.isfinite(v) for v in touchdown_ne):
             return None
-        point = (touchdown_ne[0] - self.origin[0], touchdown_ne[1] - self.origin[1])
-        return touchdown_truth(self.scene, scene_t, point, risk_lut, high_level)
+        return touchdown_truth(self.scene, t - self.t0, self.to_scene(*touchdown_ne), risk_lut, high_level)

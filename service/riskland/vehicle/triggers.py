@@ -24,8 +24,9 @@ from dataclasses import dataclass
 from enum import Enum
 
 from riskland.config import TriggerConfig
+from riskland.telemetry import FlightMode
 from riskland.vehicle.dialect import RETURN_MODES, Autopilot, decode_mode
-from riskland.vehicle.telemetry import MAV_COMP_ID_AUTOPILOT1
+from riskland.vehicle.telemetry import MAV_COMP_ID_AUTOPILOT1, UNKNOWN_MODE
 
 MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 5, 6
 MAV_BATTERY_CHARGE_STATE_CRITICAL, MAV_BATTERY_CHARGE_STATE_EMERGENCY = 3, 4
@@ -109,12 +110,13 @@ class TriggerMonitor:
         critical = msg.system_status in (MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY)
         fired = self._heartbeat.update(critical) and self.config.heartbeat_critical
         autopilot = Autopilot.from_heartbeat(msg.autopilot)
-        mode = decode_mode(autopilot, msg.base_mode, msg.custom_mode).name if autopilot else ""
+        decoded = decode_mode(autopilot, msg.base_mode, msg.custom_mode) if autopilot else UNKNOWN_MODE
+        mode = decoded.name
         entered, self._mode = mode != self._mode, mode
         if fired:
             state = "CRITICAL" if msg.system_status == MAV_STATE_CRITICAL else "EMERGENCY"
             return Trigger(t, Action.FAILSAFE, "heartbeat", source, f"system_status {state} (mode {mode})")
-        if self.config.land_or_rtl and entered and (mode in RETURN_MODES or mode in ("LAND", "AUTO.LAND")):
+        if self.config.land_or_rtl and entered and (mode in RETURN_MODES or decoded.flight_mode is FlightMode.LAND):
             return Trigger(t, Action.FAILSAFE, "mode", source, f"the autopilot entered {mode}")
         return None
 
