@@ -298,7 +298,7 @@ def _cmd_sim_vehicle(args: argparse.Namespace) -> int:
 
 
 def _cmd_trigger(args: argparse.Namespace) -> int:
-    from riskland.vehicle.ground_station import MAV_RESULT, send_command
+    from riskland.vehicle.ground_station import result_name, send_command
 
     try:
         system, component = (int(v) for v in args.target.split("/"))
@@ -306,7 +306,7 @@ def _cmd_trigger(args: argparse.Namespace) -> int:
         raise RisklandError(f"--target: expected SYSTEM/COMPONENT, got {args.target!r}") from None
     command = args.command if args.command is not None else 31011 if args.cancel else 31010
     result = send_command(args.url, command, (system, component), args.system, args.timeout)
-    print(f"command {command} to {system}/{component}: {MAV_RESULT.get(result, result)}")
+    print(f"command {command} to {system}/{component}: {result_name(result)}")
     return 0 if result == 0 else 1
 
 

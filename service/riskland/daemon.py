@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pymavlink.dialects.v20 import all as mavlink
 
 from riskland.camera.opencv_source import OpenCVSource
 from riskland.camera.scene_source import SceneSource, open_scene
@@ -52,14 +53,16 @@ from riskland.watchdog import ControlWatchdog
 
 log = logging.getLogger("riskland")
 
-MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 # SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE and HOME_POSITION as the core and the
 # triggers need them; the mode (MODE_MESSAGE) fast enough to see a pilot's change within a few
 # control steps.
-_MESSAGE_RATES_HZ = {1: 2.0, 147: 2.0, 245: 5.0, 242: 1.0}
+_MESSAGE_RATES_HZ = {
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 2.0,
+    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: 2.0,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
+}
 _MODE_RATE_HZ = 10.0
-_ATTITUDE, _LOCAL_POSITION_NED = 30, 32
 
 
 def utc_stamp(wall: float) -> str:
@@ -229,9 +232,9 @@ class Daemon:
 
     def _on_trigger(self, trigger: Trigger) -> None:
         state = self.lander.state
-        result = MAV_RESULT_ACCEPTED
+        result = mavlink.MAV_RESULT_ACCEPTED
         if trigger.action is Action.REFUSE:
-            result = MAV_RESULT_DENIED
+            result = mavlink.MAV_RESULT_DENIED
             log.warning("ignored: %s", trigger.describe())
         elif trigger.action is Action.CANCEL:
             if state in CONTROLLING or state is State.TOUCHDOWN:
@@ -242,7 +245,7 @@ class Daemon:
         elif state is State.STANDBY and self._failsafe is None:
             refusal = self.tracker.takeover_refusal(trigger.t, self.config.triggers.min_altitude_m, self.config.lander.telemetry_timeout_s)
             if refusal:
-                result = MAV_RESULT_TEMPORARILY_REJECTED
+                result = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
                 log.warning("no takeover (%s): %s", refusal, trigger.describe())
             else:
                 self._failsafe = trigger
@@ -350,7 +353,7 @@ class Daemon:
     async def _heartbeat_loop(self) -> None:
         while True:
             busy = self.lander.state in CONTROLLING or self.lander.state is State.TOUCHDOWN
-            self.link.send_heartbeat(MAV_STATE_ACTIVE if busy else MAV_STATE_STANDBY)
+            self.link.send_heartbeat(mavlink.MAV_STATE_ACTIVE if busy else mavlink.MAV_STATE_STANDBY)
             await asyncio.sleep(1.0)
 
     async def _housekeeping_loop(self) -> None:
@@ -373,7 +376,7 @@ class Daemon:
         assert self.tracker.status is not None
         hz = self.config.link.telemetry_rate_hz
         mode = MODE_MESSAGE[self.tracker.status.autopilot]
-        self.link.request_message_rates({**_MESSAGE_RATES_HZ, mode: _MODE_RATE_HZ, _ATTITUDE: hz, _LOCAL_POSITION_NED: hz})
+        self.link.request_message_rates({**_MESSAGE_RATES_HZ, mode: _MODE_RATE_HZ, mavlink.MAVLINK_MSG_ID_ATTITUDE: hz, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: hz})
         self._last_rates_request = self.clock()
 
     def _status_line(self, state: State, event: str, telemetry: Telemetry | None) -> None:

@@ -32,27 +32,21 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from pymavlink.dialects.v20 import all as mavlink
+
 from riskland.control.lander import Command
 from riskland.emulation.dynamics import DynamicsConfig
 from riskland.emulation.vehicle import EmulatedVehicle
 from riskland.errors import RisklandError
 from riskland.geometry import Pose
 from riskland.telemetry import FlightMode
-from riskland.vehicle.dialect import (
-    MAV_AUTOPILOT_ARDUPILOTMEGA,
-    MAV_AUTOPILOT_PX4,
-    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-    MAV_MODE_FLAG_SAFETY_ARMED,
-    MODE_MESSAGE,
-    Autopilot,
-    decode_mode,
-    encode_mode,
-    mode_from_set_mode,
-)
+from riskland.vehicle.dialect import MODE_MESSAGE, Autopilot, decode_mode, encode_mode, mode_from_set_mode
 
-HEARTBEAT, SYS_STATUS, ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT = 0, 1, 30, 32, 33
-BATTERY_STATUS, AUTOPILOT_VERSION, HOME_POSITION, EXTENDED_SYS_STATE, CURRENT_MODE = 147, 148, 242, 245, 436
-RESULT_ACCEPTED, RESULT_TEMPORARILY_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 1, 2, 3, 4
+HEARTBEAT, SYS_STATUS, ATTITUDE = mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_ATTITUDE
+LOCAL_POSITION_NED, GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+BATTERY_STATUS, AUTOPILOT_VERSION = mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+HOME_POSITION, EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_HOME_POSITION, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+CURRENT_MODE = mavlink.MAVLINK_MSG_ID_CURRENT_MODE
 _DEFAULT_RATES_HZ = {
     # PX4's onboard link streams these unasked; ArduPilot streams nothing but its HEARTBEAT.
     Autopilot.PX4: {HEARTBEAT: 1, ATTITUDE: 10, LOCAL_POSITION_NED: 10, GLOBAL_POSITION_INT: 10, EXTENDED_SYS_STATE: 1, SYS_STATUS: 1, BATTERY_STATUS: 0.5, CURRENT_MODE: 0.5, HOME_POSITION: 0.5},
@@ -64,7 +58,7 @@ _PARAMS = {Autopilot.PX4: {"MPC_THR_HOVER": 0.5, "COM_OF_LOSS_T": 1.0}, Autopilo
 _HOME = (47.397742, 8.545594, 488.0)  # lat, lon (degrees), altitude AMSL (m)
 _EARTH_RADIUS_M = 6_378_137.0
 _SETPOINT_FRESH_S = 0.5
-DROP_COMPANION_LINK = 31012  # MAV_CMD_USER_3
+DROP_COMPANION_LINK = mavlink.MAV_CMD_USER_3
 
 
 @dataclass(frozen=True)
@@ -133,7 +127,7 @@ class MavlinkVehicle:
         self.mode = _HOLD_MODE[self.autopilot]
         self.armed = self.start.altitude_m > 0
         self.critical = False
-        self.charge_state = 1  # MAV_BATTERY_CHARGE_STATE_OK
+        self.battery_critical = False
         self.target: _Target | None = None
         self.rates_hz = dict(_DEFAULT_RATES_HZ[self.autopilot])
         self._next_send: dict[int, float] = {}
@@ -160,13 +154,14 @@ class MavlinkVehicle:
     def _send(self, msg_id: int) -> None:
         p, body = self.vehicle.pose, self.vehicle.body.state
         boot_ms = int(self._t * 1000) & 0xFFFFFFFF
+        volts_mv, remaining = (11100, 15) if self.battery_critical else (12400, 80)
         for link in self._live_links():
             mav = link.mav
             if msg_id == HEARTBEAT:
-                base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-                status = 5 if self.critical else 4 if self.armed else 3
-                autopilot = MAV_AUTOPILOT_PX4 if self.autopilot is Autopilot.PX4 else MAV_AUTOPILOT_ARDUPILOTMEGA
-                mav.heartbeat_send(2, autopilot, base, self.custom_mode, status)
+                base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+                status = mavlink.MAV_STATE_CRITICAL if self.critical else mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+                autopilot = mavlink.MAV_AUTOPILOT_PX4 if self.autopilot is Autopilot.PX4 else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+                mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode, status)
             elif msg_id == ATTITUDE:
                 mav.attitude_send(boot_ms, p.roll_rad, p.pitch_rad, p.yaw_rad, 0.0, 0.0, 0.0)
             elif msg_id == LOCAL_POSITION_NED:
@@ -182,10 +177,10 @@ class MavlinkVehicle:
             elif msg_id == HOME_POSITION:
                 mav.home_position_send(int(_HOME[0] * 1e7), int(_HOME[1] * 1e7), int(_HOME[2] * 1000), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
             elif msg_id == SYS_STATUS:
-                mav.sys_status_send(0, 0, 0, 500, 11100 if self.charge_state >= 3 else 12400, -1, 15 if self.charge_state >= 3 else 80, 0, 0, 0, 0, 0, 0)
+                mav.sys_status_send(0, 0, 0, 500, volts_mv, -1, remaining, 0, 0, 0, 0, 0, 0)
             elif msg_id == BATTERY_STATUS:
-                remaining = 15 if self.charge_state >= 3 else 80
-                mav.battery_status_send(0, 0, 0, 32767, [12400] + [65535] * 9, -1, -1, -1, remaining, 0, self.charge_state)
+                charge = mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL if self.battery_critical else mavlink.MAV_BATTERY_CHARGE_STATE_OK
+                mav.battery_status_send(0, 0, 0, 32767, [volts_mv] + [65535] * 9, -1, -1, -1, remaining, 0, charge)
             elif msg_id == CURRENT_MODE:
                 mav.current_mode_send(0, self.custom_mode, self.custom_mode)
             elif msg_id == AUTOPILOT_VERSION:
@@ -247,55 +242,55 @@ class MavlinkVehicle:
         c, p = msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         if c == DROP_COMPANION_LINK:
             if link is self.links[0] or not p[0] > 0:
-                return RESULT_DENIED
+                return mavlink.MAV_RESULT_DENIED
             self._apply(SimEvent(self._t, "drop", str(p[0])))
-            return RESULT_ACCEPTED
-        if c == 176:  # DO_SET_MODE
+            return mavlink.MAV_RESULT_ACCEPTED
+        if c == mavlink.MAV_CMD_DO_SET_MODE:
             try:
-                mode = decode_mode(self.autopilot, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode_from_set_mode(self.autopilot, p[1], p[2]))
+                mode = decode_mode(self.autopilot, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode_from_set_mode(self.autopilot, p[1], p[2]))
             except ValueError:
-                return RESULT_DENIED
+                return mavlink.MAV_RESULT_DENIED
             if mode.flight_mode is FlightMode.OFFBOARD and self.autopilot is Autopilot.PX4 and not self._fresh_target():
-                return RESULT_DENIED  # PX4 wants setpoints before the switch
+                return mavlink.MAV_RESULT_DENIED  # PX4 wants setpoints before the switch
             if mode.name.startswith(("MODE_", "MAIN_")) or "SUB_" in mode.name:
-                return RESULT_DENIED
+                return mavlink.MAV_RESULT_DENIED
             self._set_mode(mode.name, "DO_SET_MODE")
-            return RESULT_ACCEPTED
-        if c == 400:  # COMPONENT_ARM_DISARM: on the ground only
+            return mavlink.MAV_RESULT_ACCEPTED
+        if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:  # on the ground only
             if self.armed != (p[0] >= 0.5) and not self.vehicle.landed:
-                return RESULT_DENIED
+                return mavlink.MAV_RESULT_DENIED
             self.armed = p[0] >= 0.5
             self._flown = False
-            return RESULT_ACCEPTED
-        if c == 22:  # NAV_TAKEOFF: ArduCopter's altitude in param7, PX4's in MIS_TAKEOFF_ALT
+            return mavlink.MAV_RESULT_ACCEPTED
+        if c == mavlink.MAV_CMD_NAV_TAKEOFF:  # ArduCopter's altitude in param7, PX4's in MIS_TAKEOFF_ALT
             if not (self.armed and self.vehicle.landed):
-                return RESULT_TEMPORARILY_REJECTED
+                return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
             altitude = p[6] if self.autopilot is Autopilot.ARDUPILOT and math.isfinite(p[6]) else self.params.get("MIS_TAKEOFF_ALT", 2.5)
             if self.autopilot is Autopilot.PX4:
                 self._set_mode("AUTO.TAKEOFF", "NAV_TAKEOFF")
             pose = self.vehicle.pose
             self.vehicle.hold_at(pose.north_m, pose.east_m, altitude)
             self._held, self._takeoff_alt = True, altitude
-            return RESULT_ACCEPTED
-        if c == 21:  # NAV_LAND
+            return mavlink.MAV_RESULT_ACCEPTED
+        if c == mavlink.MAV_CMD_NAV_LAND:
             self._set_mode(_LAND_MODE[self.autopilot], "NAV_LAND")
-            return RESULT_ACCEPTED
-        if c == 511:  # SET_MESSAGE_INTERVAL
+            return mavlink.MAV_RESULT_ACCEPTED
+        if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             msg_id, interval_us = int(p[0]), p[1]
             if (msg_id == HEARTBEAT and self.autopilot is Autopilot.PX4) or (msg_id == CURRENT_MODE and self.autopilot is Autopilot.ARDUPILOT):
-                return RESULT_FAILED if self.autopilot is Autopilot.PX4 else RESULT_UNSUPPORTED
+                return mavlink.MAV_RESULT_FAILED if self.autopilot is Autopilot.PX4 else mavlink.MAV_RESULT_UNSUPPORTED
             if interval_us < 0:
                 self.rates_hz.pop(msg_id, None)
             elif interval_us > 0:
                 self.rates_hz[msg_id] = 1e6 / interval_us
-            return RESULT_ACCEPTED
-        if c == 512:  # REQUEST_MESSAGE
+            return mavlink.MAV_RESULT_ACCEPTED
+        if c == mavlink.MAV_CMD_REQUEST_MESSAGE:
             self._send(int(p[0]))
-            return RESULT_ACCEPTED
-        if c == 520:  # REQUEST_AUTOPILOT_CAPABILITIES
+            return mavlink.MAV_RESULT_ACCEPTED
+        if c == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._send(AUTOPILOT_VERSION)
-            return RESULT_ACCEPTED
-        return RESULT_UNSUPPORTED
+            return mavlink.MAV_RESULT_ACCEPTED
+        return mavlink.MAV_RESULT_UNSUPPORTED
 
     def _fresh_target(self) -> bool:
         return self.target is not None and self._t - self.target.t <= _SETPOINT_FRESH_S
@@ -308,7 +303,7 @@ class MavlinkVehicle:
     def _apply(self, e: SimEvent) -> None:
         self.log(f"{self._t:7.2f} s  event {e.kind}{'=' + e.value if e.value else ''}")
         if e.kind == "battery":
-            self.critical, self.charge_state = True, 3
+            self.critical, self.battery_critical = True, True
             self._set_mode(_LAND_MODE[self.autopilot], "battery failsafe")
         elif e.kind == "critical":
             self.critical = True
@@ -318,7 +313,7 @@ class MavlinkVehicle:
             self._silent_until = self._t + float(e.value)
 
     def _fly(self, dt: float) -> None:
-        kind = decode_mode(self.autopilot, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, self.custom_mode).flight_mode
+        kind = decode_mode(self.autopilot, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, self.custom_mode).flight_mode
         target = self.target
         age = math.inf if target is None else self._t - target.t
         if kind is FlightMode.OFFBOARD and self.autopilot is Autopilot.PX4 and age > _PARAMS[Autopilot.PX4]["COM_OF_LOSS_T"]:

@@ -15,13 +15,11 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+from pymavlink.dialects.v20 import all as mavlink
+
 from riskland.config import VehicleConfig
 from riskland.telemetry import FlightMode
 
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_AUTOPILOT_PX4 = 12
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-MAV_MODE_FLAG_SAFETY_ARMED = 128
 
 
 class Autopilot(str, Enum):
@@ -31,7 +29,7 @@ class Autopilot(str, Enum):
     @classmethod
     def from_heartbeat(cls, autopilot: int) -> "Autopilot | None":
         """The dialect of a HEARTBEAT's `autopilot` field; None for one riskland cannot fly."""
-        return {MAV_AUTOPILOT_PX4: cls.PX4, MAV_AUTOPILOT_ARDUPILOTMEGA: cls.ARDUPILOT}.get(autopilot)
+        return {mavlink.MAV_AUTOPILOT_PX4: cls.PX4, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: cls.ARDUPILOT}.get(autopilot)
 
 
 _PX4_MAIN = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED", 8: "RATTITUDE", 9: "SIMPLE", 10: "TERMINATION"}
@@ -49,7 +47,7 @@ RETURN_MODES = frozenset({"AUTO.RTL", "RTL", "SMART_RTL", "AUTO_RTL"})
 
 # The message that reports a mode change soonest: ArduPilot sends HEARTBEAT at any requested
 # rate; PX4 keeps HEARTBEAT at 1 Hz but sends CURRENT_MODE on every change and on request.
-MODE_MESSAGE = {Autopilot.ARDUPILOT: 0, Autopilot.PX4: 436}
+MODE_MESSAGE = {Autopilot.ARDUPILOT: mavlink.MAVLINK_MSG_ID_HEARTBEAT, Autopilot.PX4: mavlink.MAVLINK_MSG_ID_CURRENT_MODE}
 
 
 @dataclass(frozen=True)
@@ -61,7 +59,7 @@ class Mode:
 def decode_mode(autopilot: Autopilot, base_mode: int, custom_mode: int) -> Mode:
     """The flight mode a HEARTBEAT reports. PX4 packs its main mode in bits 16-23 and the AUTO
     sub-mode in bits 24-31; ArduCopter numbers its modes."""
-    if not base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+    if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return Mode("UNKNOWN", FlightMode.OTHER)
     if autopilot is Autopilot.PX4:
         main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF

@@ -5,10 +5,17 @@ from __future__ import annotations
 
 import time
 
+from pymavlink.dialects.v20 import all as mavlink
+
 from riskland.errors import RisklandError
 from riskland.vehicle.link import open_mavlink, parse_link_url
 
-MAV_RESULT = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
+
+
+def result_name(result: int) -> str:
+    """A MAV_RESULT as its name: ACCEPTED, DENIED…"""
+    entry = mavlink.enums["MAV_RESULT"].get(result)
+    return entry.name.removeprefix("MAV_RESULT_") if entry else str(result)
 
 
 def send_command(url: str, command: int, target: tuple[int, int], source_system: int = 255, timeout_s: float = 5.0) -> int:

@@ -22,16 +22,13 @@ from dataclasses import dataclass
 from typing import Any
 
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import all as mavlink
 
 from riskland.config import LinkConfig
 from riskland.errors import ConfigError, RisklandError
 
 log = logging.getLogger("riskland.link")
 
-MAV_TYPE_ONBOARD_CONTROLLER = 18
-MAV_AUTOPILOT_INVALID = 8
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-MAV_COMP_ID_AUTOPILOT1 = 1
 
 _URL = re.compile(r"(?P<scheme>tcp|udpin|udpout)://(?P<host>[^:/\s]+):(?P<port>\d{1,5})|serial://(?P<device>/[^:\s]+)(?::(?P<baud>\d+))?")
 
@@ -185,16 +182,16 @@ class AutopilotLink:
 
     # -- what the companion sends itself --------------------------------------------------------
     def send_heartbeat(self, system_status: int) -> None:
-        self.conn.mav.heartbeat_send(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, system_status)
+        self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, system_status)
 
     def send_ack(self, command: int, result: int, target: tuple[int, int]) -> None:
         self.conn.mav.command_ack_send(command, result, 0, 0, target[0], target[1])
 
     def request_message_rates(self, rates_hz: dict[int, float]) -> None:
-        """MAV_CMD_SET_MESSAGE_INTERVAL per message: ArduPilot streams nothing it is not asked for."""
+        """mavlink.MAV_CMD_SET_MESSAGE_INTERVAL per message: ArduPilot streams nothing it is not asked for."""
         for msg_id, hz in rates_hz.items():
             self.conn.mav.command_long_send(
-                self.config.autopilot_system_id, MAV_COMP_ID_AUTOPILOT1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / hz, 0, 0, 0, 0, 0
+                self.config.autopilot_system_id, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / hz, 0, 0, 0, 0, 0
             )
 
     def offboard(self) -> Any:

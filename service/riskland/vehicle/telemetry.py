@@ -25,13 +25,12 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import all as mavlink
+
 from riskland.geometry import Pose
 from riskland.telemetry import FlightMode, Telemetry
-from riskland.vehicle.dialect import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, Autopilot, Mode, decode_mode
+from riskland.vehicle.dialect import Autopilot, Mode, decode_mode
 
-MAV_COMP_ID_AUTOPILOT1 = 1
-MAV_LANDED_STATE_ON_GROUND = 1
-MAV_LANDED_STATE_IN_AIR = 2
 UNKNOWN_MODE = Mode("UNKNOWN", FlightMode.OTHER)
 
 
@@ -51,7 +50,7 @@ class VehicleStatus:
     @property
     def in_air(self) -> bool:
         """Armed and not on the ground. Without EXTENDED_SYS_STATE, armed is taken as flying."""
-        return self.armed and self.landed_state != MAV_LANDED_STATE_ON_GROUND
+        return self.armed and self.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND
 
 
 @dataclass(frozen=True)
@@ -91,7 +90,7 @@ class TelemetryTracker:
         self.home_down_m: float | None = None  # local z of the home position; None until it is known
 
     def from_autopilot(self, msg) -> bool:
-        return msg.get_srcSystem() == self.autopilot_system_id and msg.get_srcComponent() == MAV_COMP_ID_AUTOPILOT1
+        return msg.get_srcSystem() == self.autopilot_system_id and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1
 
     # -- input --------------------------------------------------------------------------------
     def feed(self, msg, t: float) -> str | None:
@@ -147,7 +146,7 @@ class TelemetryTracker:
             t=t,
             autopilot=autopilot,
             mode=decode_mode(autopilot, msg.base_mode, msg.custom_mode),
-            armed=bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
+            armed=bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
             system_status=msg.system_status,
             landed_state=previous.landed_state if previous else 0,
             battery_remaining_pct=previous.battery_remaining_pct if previous else None,
@@ -159,7 +158,7 @@ class TelemetryTracker:
         """CURRENT_MODE (PX4 sends it on every change): the mode without waiting for the next
         HEARTBEAT, which PX4 sends only once a second."""
         if self.status is not None:
-            self._replace_status(mode=decode_mode(self.status.autopilot, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, msg.custom_mode))
+            self._replace_status(mode=decode_mode(self.status.autopilot, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, msg.custom_mode))
         return None
 
     def _replace_status(self, **changes: object) -> None:
@@ -179,7 +178,7 @@ class TelemetryTracker:
     def _record(self, t: float, position: tuple[float, ...], attitude: tuple[float, ...]) -> Telemetry:
         status = self.status
         mode = status.mode.flight_mode if status else FlightMode.OTHER
-        landed = status is not None and (status.landed_state == MAV_LANDED_STATE_ON_GROUND or not status.armed)
+        landed = status is not None and (status.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND or not status.armed)
         north, east, down, vn, ve, vd = position
         roll, pitch, yaw = attitude
         return Telemetry(north, east, down, roll, pitch, yaw, t=t, mode=mode, landed=landed, velocity_ned_m_s=(vn, ve, vd))

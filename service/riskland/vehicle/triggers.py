@@ -23,14 +23,13 @@ import re
 from dataclasses import dataclass
 from enum import Enum
 
+from pymavlink.dialects.v20 import all as mavlink
+
 from riskland.config import TriggerConfig
 from riskland.telemetry import FlightMode
 from riskland.vehicle.dialect import RETURN_MODES, Autopilot, decode_mode
-from riskland.vehicle.telemetry import MAV_COMP_ID_AUTOPILOT1, UNKNOWN_MODE
+from riskland.vehicle.telemetry import UNKNOWN_MODE
 
-MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 5, 6
-MAV_BATTERY_CHARGE_STATE_CRITICAL, MAV_BATTERY_CHARGE_STATE_EMERGENCY = 3, 4
-MAV_SEVERITY_CRITICAL = 2
 
 
 class Action(str, Enum):
@@ -82,7 +81,7 @@ class TriggerMonitor:
         source = (msg.get_srcSystem(), msg.get_srcComponent())
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             return self._command(msg, t, source)
-        if source != (self.autopilot_system_id, MAV_COMP_ID_AUTOPILOT1):
+        if source != (self.autopilot_system_id, mavlink.MAV_COMP_ID_AUTOPILOT1):
             return None
         if kind == "HEARTBEAT":
             return self._on_heartbeat(msg, t, source)
@@ -107,14 +106,14 @@ class TriggerMonitor:
         return Trigger(t, action, "command", source, f"{name} command {msg.command}", msg.command)
 
     def _on_heartbeat(self, msg, t: float, source: tuple[int, int]) -> Trigger | None:
-        critical = msg.system_status in (MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY)
+        critical = msg.system_status in (mavlink.MAV_STATE_CRITICAL, mavlink.MAV_STATE_EMERGENCY)
         fired = self._heartbeat.update(critical) and self.config.heartbeat_critical
         autopilot = Autopilot.from_heartbeat(msg.autopilot)
         decoded = decode_mode(autopilot, msg.base_mode, msg.custom_mode) if autopilot else UNKNOWN_MODE
         mode = decoded.name
         entered, self._mode = mode != self._mode, mode
         if fired:
-            state = "CRITICAL" if msg.system_status == MAV_STATE_CRITICAL else "EMERGENCY"
+            state = "CRITICAL" if msg.system_status == mavlink.MAV_STATE_CRITICAL else "EMERGENCY"
             return Trigger(t, Action.FAILSAFE, "heartbeat", source, f"system_status {state} (mode {mode})")
         if self.config.land_or_rtl and entered and (mode in RETURN_MODES or decoded.flight_mode is FlightMode.LAND):
             return Trigger(t, Action.FAILSAFE, "mode", source, f"the autopilot entered {mode}")
@@ -123,16 +122,16 @@ class TriggerMonitor:
     def _on_battery(self, msg, t: float, source: tuple[int, int]) -> Trigger | None:
         c = self.config
         state = getattr(msg, "charge_state", 0)
-        critical = c.battery_critical and state in (MAV_BATTERY_CHARGE_STATE_CRITICAL, MAV_BATTERY_CHARGE_STATE_EMERGENCY)
+        critical = c.battery_critical and state in (mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL, mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY)
         low = c.battery_remaining_pct > 0 and 0 <= msg.battery_remaining <= c.battery_remaining_pct
         if self._battery.update(critical or low):
-            why = f"charge_state {'CRITICAL' if state == MAV_BATTERY_CHARGE_STATE_CRITICAL else 'EMERGENCY'}" if critical else f"{msg.battery_remaining}% remaining"
+            why = f"charge_state {'CRITICAL' if state == mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL else 'EMERGENCY'}" if critical else f"{msg.battery_remaining}% remaining"
             return Trigger(t, Action.FAILSAFE, "battery", source, why)
         return None
 
     def _on_statustext(self, msg, t: float, source: tuple[int, int]) -> Trigger | None:
         text = msg.text if isinstance(msg.text, str) else msg.text.decode("utf-8", "replace")
-        if not self.config.statustext or msg.severity > MAV_SEVERITY_CRITICAL:
+        if not self.config.statustext or msg.severity > mavlink.MAV_SEVERITY_CRITICAL:
             return None
         if self._regex is not None and not self._regex.search(text):
             return None
