@@ -47,7 +47,7 @@ from riskland.trajectory_plot import plot_trajectory
 from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, climb_thrust
 from riskland.vehicle.link import AutopilotLink
 from riskland.vehicle.offboard import OffboardCommander
-from riskland.vehicle.telemetry import TelemetryTracker
+from riskland.vehicle.telemetry import PoseHistory, TelemetryTracker
 from riskland.vehicle.triggers import Action, Trigger, TriggerMonitor
 from riskland.watchdog import ControlWatchdog
 
@@ -319,21 +319,21 @@ class Daemon:
             started = self.clock()
             if self.lander.state in CONTROLLING:
                 try:
-                    frame = await loop.run_in_executor(self._inference, self._perceive, started)
+                    # The worker gets copies: the event loop keeps feeding the tracker meanwhile.
+                    frame = await loop.run_in_executor(self._inference, self._perceive, started, self.tracker.latest(), self.tracker.history())
                 except Exception:
                     log.exception("perception failed; the lander's frame timeout decides")
                 else:
                     self._frame = frame or self._frame
             await asyncio.sleep(max(period - (self.clock() - started), 0.0))
 
-    def _perceive(self, t: float) -> RiskFrame | None:
+    def _perceive(self, t: float, latest: Telemetry | None, history: PoseHistory) -> RiskFrame | None:
         """The newest frame, segmented, with the pose at its capture time from the telemetry's
         ring buffer (the scene source renders its frame at that very pose); None without a new
         frame or recent telemetry."""
-        latest = self.tracker.latest()
         if latest is None or t - latest.t > self.config.lander.telemetry_timeout_s:
             return None
-        view = self.source.grab(t, self.tracker.pose_at)
+        view = self.source.grab(t, history.pose_at)
         if view is None:
             return None
         return RiskFrame(view.t, self.segmenter.risk(view), view.pose)

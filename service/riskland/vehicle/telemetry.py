@@ -63,12 +63,12 @@ def _finite(values: tuple[float, ...]) -> bool:
     return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
 
 
-def _interpolate(buffer: deque[_Sample], times: list[float], t: float, angles: bool) -> tuple[float, ...] | None:
+def _interpolate(buffer: tuple[_Sample, ...], t: float, angles: bool) -> tuple[float, ...] | None:
     """Linear interpolation in a ring buffer (angles the short way round); the newest sample
     stands for anything after it, and nothing is invented before the oldest."""
     if not buffer or t < buffer[0].t:
         return None
-    i = bisect.bisect_right(times, t)
+    i = bisect.bisect_right(buffer, t, key=lambda s: s.t)
     if i >= len(buffer):
         return buffer[-1].values
     a, b = buffer[i - 1], buffer[i]
@@ -76,6 +76,31 @@ def _interpolate(buffer: deque[_Sample], times: list[float], t: float, angles: b
     if angles:
         return tuple(x + w * math.remainder(y - x, 2 * math.pi) for x, y in zip(a.values, b.values))
     return tuple(x + w * (y - x) for x, y in zip(a.values, b.values))
+
+
+def _on_ground(position: tuple[float, ...], home_down_m: float) -> tuple[float, ...]:
+    """A sample with its down on the core's ground plane. The buffers keep the EKF's own z, so
+    a new home moves every sample alike."""
+    north, east, down, *velocity = position
+    return (north, east, down - home_down_m, *velocity)
+
+
+@dataclass(frozen=True)
+class PoseHistory:
+    """A copy of the tracker's ring buffers: the inference thread reads poses from it while the
+    event loop goes on filling the buffers."""
+
+    position: tuple[_Sample, ...]
+    attitude: tuple[_Sample, ...]
+    home_down_m: float
+
+    def pose_at(self, t: float) -> Pose | None:
+        """The pose at time t, interpolated between samples; None before the history starts."""
+        position = _interpolate(self.position, t, angles=False)
+        attitude = _interpolate(self.attitude, t, angles=True)
+        if position is None or attitude is None:
+            return None
+        return Pose(*_on_ground(position, self.home_down_m)[:3], *attitude)
 
 
 class TelemetryTracker:
@@ -123,12 +148,6 @@ class TelemetryTracker:
             return f"HOME_POSITION holds a non-finite z: {msg.z}"
         self.home_down_m = msg.z
         return None
-
-    def _ground(self, position: tuple[float, ...]) -> tuple[float, ...]:
-        """A sample with its down on the core's ground plane. The buffer keeps the EKF's own z,
-        so a new home moves every sample alike."""
-        north, east, down, *velocity = position
-        return (north, east, down - (self.home_down_m or 0.0), *velocity)
 
     def _on_attitude(self, msg, t: float) -> str | None:
         values = (msg.roll, msg.pitch, msg.yaw)
@@ -188,15 +207,14 @@ class TelemetryTracker:
         if not self._position or not self._attitude:
             return None
         p, a = self._position[-1], self._attitude[-1]
-        return self._record(min(p.t, a.t), self._ground(p.values), a.values)
+        return self._record(min(p.t, a.t), _on_ground(p.values, self.home_down_m or 0.0), a.values)
+
+    def history(self) -> PoseHistory:
+        return PoseHistory(tuple(self._position), tuple(self._attitude), self.home_down_m or 0.0)
 
     def pose_at(self, t: float) -> Pose | None:
         """The pose at time t, interpolated between samples; None before the history starts."""
-        position = _interpolate(self._position, [s.t for s in self._position], t, angles=False)
-        attitude = _interpolate(self._attitude, [s.t for s in self._attitude], t, angles=True)
-        if position is None or attitude is None:
-            return None
-        return Pose(*self._ground(position)[:3], *attitude)
+        return self.history().pose_at(t)
 
     def takeover_refusal(self, now: float, min_altitude_m: float, fresh_s: float) -> str | None:
         """Why the vehicle may not be taken over at `now`, or None: it must be armed, in the
