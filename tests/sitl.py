@@ -320,8 +320,9 @@ def landings(log_dir: Path) -> list[dict]:
     return [json.loads(p.read_text()) for p in sorted(log_dir.glob("landing-*.json"))]
 
 
-def write_config(path: Path, profile: Profile, log_dir: Path, camera: str = 'source = "scene"\nscene = "builtin"\nseed = 0') -> Path:
-    path.write_text(f'[link]\nurl = "{profile.companion_url}"\n[camera]\n{camera}\n[log]\ndir = "{log_dir}"\n', encoding="utf-8")
+def write_config(path: Path, profile: Profile, log_dir: Path, camera: str = 'source = "scene"\nscene = "builtin"\nseed = 0', extra: str = "") -> Path:
+    """`extra`: more TOML sections, as text."""
+    path.write_text(f'[link]\nurl = "{profile.companion_url}"\n[camera]\n{camera}\n[log]\ndir = "{log_dir}"\n{extra}', encoding="utf-8")
     return path
 
 

@@ -185,13 +185,44 @@ def test_standby_ignores_everything_but_the_failsafe() -> None:
         assert rig.state is State.STANDBY and decision.setpoint is None
 
 
-def test_the_failsafe_resets_the_memory_around_the_vehicle() -> None:
+def test_without_warm_frames_the_failsafe_resets_the_memory_around_the_vehicle() -> None:
     rig = Rig()
-    rig.step(failsafe=True)
+    rig.step(risk=None)
+    rig.step(risk=None, failsafe=True)
     memory = rig.lander.pipeline.memory
     centre = memory.grid.to_ground(np.array([(memory.size_cells - 1) / 2] * 2))
     np.testing.assert_allclose(centre, [rig.north, rig.east])
     assert memory.level_at((rig.north + 500.0, rig.east)) == UNKNOWN
+
+
+def test_frames_given_in_standby_stay_in_the_memory_through_the_failsafe() -> None:
+    rig = Rig()
+    seen_at = (rig.north, rig.east)
+    for _ in range(3):
+        decision = rig.step(risk=HAZARD)
+        assert rig.state is State.STANDBY and decision.setpoint is None and decision.frame is None
+    assert rig.lander.warm_frames == 3
+    rig.north += 60.0  # far from there by the time of the failsafe
+    rig.step(risk=None, failsafe=True)
+    memory = rig.lander.pipeline.memory
+    assert rig.state is State.TAKEOVER
+    assert memory.level_at(seen_at) == 4
+    assert memory.level_at((rig.north, rig.east)) == UNKNOWN
+
+
+def test_the_warm_memory_is_forgotten_on_the_ground() -> None:
+    rig = Rig()
+    rig.step(risk=HAZARD)
+    seen_at = (rig.north, rig.east)
+    rig.landed = True
+    rig.step(risk=None)
+    assert rig.lander.warm_frames == 0 and rig.lander.pipeline.memory.level_at(seen_at) == UNKNOWN
+
+
+def test_a_bad_frame_in_standby_is_refused_and_named() -> None:
+    rig = Rig()
+    decision = rig.step(risk=np.zeros((10, 10), np.uint8))
+    assert rig.lander.warm_frames == 0 and any("risk image must be" in r for r in decision.rejected)
 
 
 def test_touchdown_waits_while_the_autopilot_has_not_switched_to_land_yet() -> None:

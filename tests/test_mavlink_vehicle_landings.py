@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import socket
 import subprocess
 import sys
@@ -14,6 +15,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from riskland.emulation.mavlink_vehicle import DROP_COMPANION_LINK
@@ -48,6 +50,7 @@ def flight(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFact
 
 
 CLIP_S, CLIP_FPS = 10.0, 15.0
+PEOPLE_SEEN_S = 12.0  # scene time for which the people on the lawn are in view
 FUZZ_DATAGRAMS = 3000
 
 
@@ -67,7 +70,68 @@ def nadir_clip(path: Path) -> Path:
     return path
 
 
+def lawn_with_people(folder: Path, centre_ne: tuple[float, float]) -> tuple[Path, np.ndarray]:
+    """A 200 m lawn with a group of people in a 3 m square around `centre_ne`, in view for the
+    first PEOPLE_SEEN_S s of scene time and hidden after (under a canopy, as far as the camera
+    knows). Returns the manifest and the group's ground box (north min, north max, east min,
+    east max)."""
+    from riskland.emulation.agents import AgentTracks
+    from riskland.emulation.scene import Scene
+    from riskland.perception.classes import Cls
+
+    mpp, n = 0.1, 2000
+    background = np.full((n, n, 3), (60, 140, 70), np.uint8)
+    labels = np.full((n, n), int(Cls.GRASS), np.uint8)
+    scene = Scene("lawn", background, mpp, labels)
+    col, row = scene.grid.to_cell(np.array(centre_ne, float))
+    half = 15  # px
+    frames = np.arange(int(PEOPLE_SEEN_S * 30))
+    box = [col - half, row - half, col + half, row + half]
+    scene.agents = AgentTracks(frames, np.tile(box, (len(frames), 1)), np.full(len(frames), int(Cls.PERSON)), np.zeros(len(frames)), 30.0)
+    ground = [scene.grid.to_ground(np.array(c, float)) for c in ((box[0], box[1]), (box[2], box[3]))]
+    norths, easts = sorted(g[0] for g in ground), sorted(g[1] for g in ground)
+    return scene.save(folder), np.array([*norths, *easts])
+
+
+def distance_to_box(point: tuple[float, float], box: np.ndarray) -> float:
+    north = max(box[0] - point[0], 0.0, point[0] - box[1])
+    east = max(box[2] - point[1], 0.0, point[1] - box[3])
+    return math.hypot(north, east)
+
+
 class TestSimVehicle(FlightScenarios):
+    def test_the_warm_memory_avoids_people_seen_only_before_the_failsafe(self, flight: Flight, tmp_path: Path) -> None:
+        """Hovering at 40 m over a lawn, the camera sees people below, who are then hidden from
+        it before the failsafe. The cold daemon (warm_rate_hz = 0) knows nothing of them and
+        lands among them; the warm one (the default, 2 Hz) remembers them and lands clear."""
+        if flight.profile.autopilot is not Autopilot.PX4:
+            pytest.skip("the warm memory is the daemon's, not the dialect's: the PX4 dialect shows it")
+        measured = {}
+        for name, rate in (("cold", 0.0), ("warm", 2.0)):
+            flight.hover_at(40)
+            seen = flight.gcs.snapshot()
+            manifest, people = lawn_with_people(tmp_path / f"{name}-scene", (seen.north, seen.east))
+            extra = f"[perception]\nsegmenter = \"oracle\"\n[service]\nwarm_rate_hz = {rate}\n"
+            with serving(flight, tmp_path, name, camera=f'source = "scene"\nscene = "{manifest}"', extra=extra) as (_, log_dir):
+                ready = next(r for r in read_flight_log(log_dir) if r["kind"] == "event" and r["what"] == "ready")
+                hidden_at = ready["scene_t0"] + PEOPLE_SEEN_S
+                assert time.monotonic() < hidden_at - 3.0, "riskland took too long to get ready to see the people"
+                time.sleep(hidden_at + 1.0 - time.monotonic())
+                take_over(flight)
+                seen = flight.gcs.wait("touchdown and disarm", lambda s: not s.armed, 180)
+                deadline = time.monotonic() + 10
+                while not landings(log_dir) and time.monotonic() < deadline:
+                    time.sleep(0.2)
+            record = landings(log_dir)[-1]
+            assert record["landed"], record
+            measured[name] = {"clearance_m": distance_to_box((seen.north, seen.east), people), "warm_memory": record["warm_memory"]}
+        (tmp_path / "measured.json").write_text(json.dumps(measured, indent=1))
+        cold, warm = measured["cold"], measured["warm"]
+        assert cold["warm_memory"] is None and cold["clearance_m"] == 0.0, measured  # among them
+        assert warm["warm_memory"]["frames"] >= 10 and warm["warm_memory"]["high_m2"] >= 9.0, measured
+        assert warm["clearance_m"] > 1.0, measured
+
+
     def test_garbage_on_its_link_neither_stops_it_nor_blocks_a_later_trigger(self, flight: Flight, tmp_path: Path) -> None:
         """Random datagrams, truncated frames and fuzzed MAVLink straight into the port riskland's
         MAVSDK listens on: it keeps running, and a valid trigger afterwards still takes over."""

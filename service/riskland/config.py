@@ -204,6 +204,12 @@ class TriggerConfig:
 class ServiceConfig:
     control_rate_hz: float = param(30.0, "Rate of the control loop, independent of inference.", lo=5.0, hi=200.0)
     perception_rate_hz: float = param(15.0, "Most frames segmented per second during the emergency.", lo=1.0, hi=100.0)
+    warm_rate_hz: float = param(
+        2.0,
+        "Frames segmented per second in STANDBY while the vehicle could be taken over, so hazards seen before a failsafe are already in the risk memory; 0 starts each emergency with an empty memory, as the paper does.",
+        lo=0.0,
+        hi=100.0,
+    )
     stall_timeout_s: float = param(
         0.5, "The watchdog hands back when the control loop, in control, has not stepped for this long (MAVSDK would hold the last setpoint).", lo=0.0, lo_open=True
     )

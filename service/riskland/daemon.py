@@ -5,9 +5,11 @@ The asyncio wiring around the pure core:
 - the link (`vehicle/link.py`) hands every MAVLink message to the telemetry tracker and the
   trigger monitor as it arrives;
 - a fixed-rate control task steps the lander, streams its setpoint through MAVSDK offboard and
-  carries out its commands; it never waits on inference;
-- a perception task renders or grabs a frame and segments it in a worker thread, during the
-  emergency only, and leaves the newest risk frame for the next control step;
+  carries out its commands; it never waits on inference, but a new risk frame wakes it early;
+- a perception task renders or grabs a frame and segments it in a worker thread, and leaves the
+  newest risk frame for the control step: at the perception rate during the emergency, and at
+  the low warm rate in STANDBY while the vehicle is flying, so the risk memory already holds
+  what was seen before the failsafe;
 - the companion's HEARTBEAT at 1 Hz, status lines for journald, and a JSON-lines flight log
   (every decision and telemetry sample of an emergency; events and 1 Hz telemetry otherwise)
   flushed per line and fsynced every second;
@@ -110,6 +112,8 @@ class Daemon:
         self._cancel = False
         self._frame: RiskFrame | None = None
         self._stop = asyncio.Event()
+        self._wake_perception = asyncio.Event()
+        self._wake_control = asyncio.Event()
         self._stop_reason = ""
         self._tasks: list[asyncio.Task] = []
         self._inference = ThreadPoolExecutor(max_workers=1, thread_name_prefix="riskland-inference")
@@ -141,6 +145,8 @@ class Daemon:
             camera: dict[str, object] = {"camera": self.config.camera.source}
             if isinstance(self.source, OpenCVSource):
                 camera.update(uri=self.config.camera.uri, first_frame_t=self.source.started_t)
+            else:
+                camera.update(scene=self.source.scene.name, scene_t0=self.source.t0)  # the daemon's time at the scene's t = 0
             self._event("ready", url=str(self.link.url), **camera)
             self._tasks = [
                 asyncio.create_task(coro, name=name)
@@ -256,16 +262,19 @@ class Daemon:
 
     # -- control ------------------------------------------------------------------------------
     async def _control_loop(self) -> None:
+        """A step every period, and one at once when a new risk frame is ready, so the frame's
+        setpoint does not wait for the next tick; the period then counts from that step."""
         period = 1.0 / self.config.service.control_rate_hz
         next_t = self.clock()
         while True:
+            self._wake_control.clear()
             self._control_step()
             self._watchdog.beat(self.lander.state in CONTROLLING)
             next_t += period
-            delay = next_t - self.clock()
-            if delay < -period:
+            if next_t < self.clock() - period:
                 next_t = self.clock()  # fell behind: step on from now, no burst
-            await asyncio.sleep(max(delay, 0.0))
+            if await self._sleep(next_t - self.clock(), self._wake_control):
+                next_t = self.clock()
 
     def _control_step(self) -> None:
         now = self.clock()
@@ -276,22 +285,28 @@ class Daemon:
         if failsafe is not None and self.lander.state is State.STANDBY:
             status = self.tracker.status
             self.episode = Episode(now, {"kind": failsafe.kind, "source": list(failsafe.source), "detail": failsafe.detail}, status.autopilot.value if status else "", telemetry)
+            if self.lander.warm_frames:
+                seen, high = self.lander.pipeline.memory.coverage_m2(self.config.risk.high_level)
+                self.episode.warm_memory = {"frames": self.lander.warm_frames, "seen_m2": round(seen, 1), "high_m2": round(high, 1)}
             if isinstance(self.source, SceneSource) and telemetry is not None and not self.source.covers(telemetry.north_m, telemetry.east_m):
                 note = "the vehicle is outside the camera's scene: its frames show no ground (check camera.origin_ne_m)"
                 log.warning("%s", note)
                 self.episode.notes.append(note)
         decision = self.lander.step(LanderInput(now, telemetry, frame, failsafe=failsafe is not None, cancel=cancel))
+        if decision.event is Event.FAILSAFE:
+            self._wake_perception.set()  # the emergency's first frame now, not at the next warm one
         if self.episode is not None:
             self.episode.observe(decision, telemetry)
-        self._record(decision, telemetry, now)
+        commander, sent_t = self.commander, None
+        if commander is not None and telemetry is not None and decision.setpoint is not None and not self._watchdog.fired:
+            commander.stream(decision.setpoint, telemetry, now)
+            sent_t = self.clock()
+        self._record(decision, telemetry, now, sent_t)
         if decision.state is not self._last_state:
             self._status_line(decision.state, decision.event.value if decision.event else "", telemetry)
             self._last_state = decision.state
             if decision.event is Event.TELEMETRY_LOST:
                 log.warning("telemetry lost for %g s: riskland stops commanding, and the autopilot's own failsafe acts", self.config.lander.telemetry_timeout_s)
-        commander = self.commander
-        if commander is not None and telemetry is not None and decision.setpoint is not None and not self._watchdog.fired:
-            commander.stream(decision.setpoint, telemetry, now)
         if commander is not None and decision.command is not Command.NONE:
             asyncio.get_running_loop().create_task(self._execute(decision.command))
         if decision.state in TERMINAL:
@@ -313,11 +328,17 @@ class Daemon:
 
     # -- perception ---------------------------------------------------------------------------
     async def _perception_loop(self) -> None:
-        period = 1.0 / self.config.service.perception_rate_hz
+        """At `perception_rate_hz` in control; at `warm_rate_hz` in STANDBY while the vehicle
+        could be taken over (the warm memory). A failsafe wakes it at once."""
+        service = self.config.service
         loop = asyncio.get_running_loop()
         while True:
             started = self.clock()
-            if self.lander.state in CONTROLLING:
+            self._wake_perception.clear()
+            controlling = self.lander.state in CONTROLLING
+            warm = service.warm_rate_hz > 0 and self.lander.state is State.STANDBY and self._failsafe is None
+            warm = warm and self.tracker.takeover_refusal(started, self.config.triggers.min_altitude_m, self.config.lander.telemetry_timeout_s) is None
+            if controlling or warm:
                 try:
                     # The worker gets copies: the event loop keeps feeding the tracker meanwhile.
                     frame = await loop.run_in_executor(self._inference, self._perceive, started, self.tracker.latest(), self.tracker.history())
@@ -325,7 +346,17 @@ class Daemon:
                     log.exception("perception failed; the lander's frame timeout decides")
                 else:
                     self._frame = frame or self._frame
-            await asyncio.sleep(max(period - (self.clock() - started), 0.0))
+                    if frame is not None:
+                        self._wake_control.set()
+            period = 1.0 / (service.perception_rate_hz if controlling else service.warm_rate_hz or service.perception_rate_hz)
+            await self._sleep(period - (self.clock() - started), self._wake_perception)
+
+    @staticmethod
+    async def _sleep(seconds: float, wake: asyncio.Event) -> bool:
+        """Sleep, or less if `wake` is set meanwhile; whether it was."""
+        with contextlib.suppress(asyncio.TimeoutError):
+            await asyncio.wait_for(wake.wait(), max(seconds, 0.0))
+        return wake.is_set()
 
     def _perceive(self, t: float, latest: Telemetry | None, history: PoseHistory) -> RiskFrame | None:
         """The newest frame, segmented, with the pose at its capture time from the telemetry's
@@ -393,10 +424,10 @@ class Daemon:
             parts.append("no position yet")
         log.info("%s", "; ".join(parts))
 
-    def _record(self, decision, telemetry: Telemetry | None, now: float) -> None:
+    def _record(self, decision, telemetry: Telemetry | None, now: float, sent_t: float | None) -> None:
         in_emergency = self.episode is not None
         if in_emergency or decision.event is not None:
-            self.flight_log.write(decision)
+            self.flight_log.write(decision, sent_t=sent_t)
         if telemetry is not None and (in_emergency or now - self._last_telemetry_record >= 1.0):
             self.flight_log.write_record({"kind": "telemetry", "t_now": now, **plain(telemetry)})
             self._last_telemetry_record = now

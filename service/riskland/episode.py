@@ -31,6 +31,7 @@ class Episode:
     frames: int = 0
     steps: int = 0
     final: LanderDecision | None = None
+    warm_memory: dict[str, float] | None = None  # what the memory held at the trigger (None: cold start)
     notes: list[str] = field(default_factory=list)
     track: list[tuple[float, float, float, float]] = field(default_factory=list)  # t, north, east, altitude
 
@@ -70,5 +71,6 @@ class Episode:
             "takeover_latency_s": None if self.t_offboard is None else round(self.t_offboard - self.t_trigger, 3),
             "autopilot": self.autopilot,
             "start_m": None if start is None else {"north": _cm(start.north_m), "east": _cm(start.east_m), "altitude": _cm(start.altitude_m)},
+            "warm_memory": self.warm_memory,
             "notes": self.notes,
         }

@@ -23,6 +23,9 @@ from riskland.errors import RisklandError
 from riskland.risk.pipeline import FrameAssessment, Spot
 
 SCHEMA_VERSION = 1
+SHELL_FIELDS = ("sent_t",)
+"""Keys the daemon adds to a decision's line, beside the lander's own: `sent_t`, when the step's
+setpoint went to the autopilot (null when none did)."""
 
 
 def plain(value: Any) -> Any:
@@ -64,7 +67,7 @@ def _frame_from_dict(data: dict[str, Any] | None) -> FrameAssessment | None:
 
 
 def decision_from_dict(data: dict[str, Any]) -> LanderDecision:
-    fields = {k: v for k, v in data.items() if k not in ("schema", "kind")}
+    fields = {k: v for k, v in data.items() if k not in ("schema", "kind", *SHELL_FIELDS)}
     return LanderDecision(
         **{
             **fields,
@@ -88,8 +91,9 @@ class DecisionLog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file: IO[str] = self.path.open("a", encoding="utf-8")
 
-    def write(self, decision: LanderDecision) -> None:
-        self.write_record(decision_to_dict(decision))
+    def write(self, decision: LanderDecision, **shell: object) -> None:
+        """One decision, with any of the daemon's `SHELL_FIELDS`."""
+        self.write_record({**decision_to_dict(decision), **shell})
 
     def write_record(self, record: dict[str, Any]) -> None:
         """One line; a record other than a decision carries its own `kind`."""

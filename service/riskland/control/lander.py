@@ -175,6 +175,8 @@ class Lander:
         self._t_frame = 0.0
         self._yaw_hold = 0.0
         self._hold_ne = np.zeros(2)
+        self.warm_frames = 0
+        """Frames folded into the memory in STANDBY since the vehicle last stood on the ground."""
 
     # -- events -------------------------------------------------------------------------------
     def _events(self, inp: LanderInput, new_frame: FrameAssessment | None) -> set[Event]:
@@ -217,7 +219,7 @@ class Lander:
     def _begin_emergency(self, t: float) -> None:
         tel = self._telemetry
         centre = (tel.north_m, tel.east_m) if tel else (0.0, 0.0)
-        self.pipeline.reset(centre)
+        self.pipeline.reset(centre, keep_memory=self.warm_frames > 0)
         self.horizontal.reset()
         self.altitude.reset()
         self.descent.reset(tel.altitude_m if tel else 0.0, t)
@@ -278,6 +280,27 @@ class Lander:
         setpoint = Setpoint.from_radians(roll, pitch, self._yaw_hold, climb)
         return setpoint, (float(target_ne[0]), float(target_ne[1])), target_alt
 
+    # -- the warm memory ----------------------------------------------------------------------
+    def _warm(self, frame: RiskFrame | None, rejected: list[str]) -> None:
+        """Beyond the paper: frames given in STANDBY fill the memory before any failsafe, so
+        hazards seen on the way are known at takeover. On the ground it is forgotten, since the
+        next flight may start from a new local origin."""
+        tel = self._telemetry
+        if tel is not None and tel.landed and self.warm_frames:
+            self.pipeline.memory.reset()
+            self.warm_frames = 0
+        if frame is None:
+            return
+        try:
+            update = self.pipeline.warm(frame.risk, frame.pose)
+        except InvalidInputError as err:
+            rejected.append(f"frame: {err}")
+        else:
+            if update.accepted:
+                self.warm_frames += 1
+            else:
+                rejected.append(f"frame: {update.reason}")
+
     # -- the step -----------------------------------------------------------------------------
     def step(self, inp: LanderInput) -> LanderDecision:
         rejected: list[str] = []
@@ -287,6 +310,9 @@ class Lander:
                 rejected.append(problem)
             else:
                 self._telemetry = inp.telemetry
+
+        if self.state is State.STANDBY:
+            self._warm(inp.frame, rejected)
 
         new_frame: FrameAssessment | None = None
         if inp.frame is not None and self.state in CONTROLLING:

@@ -91,6 +91,11 @@ class RiskMemory:
         view.flags.writeable = False
         return view
 
+    def coverage_m2(self, high_level: int) -> tuple[float, float]:
+        """Ground seen so far, and the part of it at `high_level` or above, in square metres."""
+        cell = self.resolution_m**2
+        return float(np.count_nonzero(self._cells)) * cell, float(np.count_nonzero(self._cells > high_level)) * cell
+
     def level_at(self, ne: tuple[float, float]) -> int:
         """The remembered level at a ground point, or UNKNOWN."""
         col, row = np.rint(self.grid.to_cell(np.asarray(ne, dtype=float))).astype(int)

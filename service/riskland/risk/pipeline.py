@@ -20,7 +20,7 @@ import numpy as np
 from riskland.config import Config
 from riskland.geometry import CameraModel, Pose
 from riskland.risk.expansion import RiskExpansion
-from riskland.risk.memory import RiskMemory
+from riskland.risk.memory import MemoryUpdate, RiskMemory
 from riskland.risk.selection import Candidate, SpotSelector
 from riskland.risk.stabilizer import Stabilizer
 
@@ -69,10 +69,15 @@ class RiskPipeline:
         self.stabilizer = Stabilizer(config.stabilizer)
         self._timer = timer
 
-    def reset(self, centre_ne: tuple[float, float]) -> None:
-        """The emergency begins: forget the map and the candidates."""
-        self.memory.reset(centre_ne)
+    def reset(self, centre_ne: tuple[float, float], keep_memory: bool = False) -> None:
+        """The emergency begins: forget the candidates, and the map unless it was warmed."""
+        if not keep_memory:
+            self.memory.reset(centre_ne)
         self.stabilizer.reset()
+
+    def warm(self, risk: np.ndarray, pose: Pose) -> MemoryUpdate:
+        """Fold a frame seen before the emergency into the map, choosing nothing."""
+        return self.memory.update(self.camera, pose, risk)
 
     def working_scale(self, altitude_m: float) -> float:
         """The largest power-of-two scale whose ground sampling distance is no finer than the
