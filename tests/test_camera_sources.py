@@ -93,3 +93,24 @@ def test_gstreamer_without_it_in_opencv_says_so() -> None:
 def test_frames_of_another_shape_than_the_camera_model_are_refused(tmp_path: Path) -> None:
     with pytest.raises(CameraError, match="camera.width_px/height_px: the model is 640×360, but .* gives 320×320"):
         source(write_video(tmp_path / "square.avi", 3, 10.0, (320, 320)))
+
+
+def test_the_scene_source_renders_the_scene_at_its_own_time_and_stamps_the_daemons() -> None:
+    """A frame of the scene source is stamped like a real camera's (the daemon's clock) and
+    shows the scene at scene time `now - t0`, seen from the local pose shifted by the origin."""
+    from riskland.camera.scene_source import SceneSource
+    from riskland.emulation.agents import AgentTracks
+    from riskland.emulation.scene import Scene
+    from riskland.geometry import CameraModel
+    from riskland.perception.classes import Cls
+
+    labels = np.full((400, 400), int(Cls.GRASS), np.uint8)
+    frames = np.arange(30)  # the person is there for the first second of scene time
+    agents = AgentTracks(frames, np.tile([190, 190, 210, 210], (30, 1)), np.full(30, int(Cls.PERSON)), np.zeros(30), 30.0)
+    scene = Scene("lawn", np.zeros((400, 400, 3), np.uint8), 0.1, labels, agents)
+    src = SceneSource(scene, CameraModel(), origin_ne_m=(100.0, -50.0), t0=1000.0)
+    over = Pose.at(100.0, -50.0, 30.0)  # over the scene's centre, in local NED
+    early, late = src.grab(1000.5, lambda t: over), src.grab(1002.0, lambda t: over)
+    assert early.t == 1000.5 and early.pose == over
+    assert (early.labels == Cls.PERSON).any() and not (late.labels == Cls.PERSON).any()
+    assert src.to_scene(100.0, -50.0) == (0.0, 0.0) and src.covers(100.0, -50.0) and not src.covers(0.0, 0.0)

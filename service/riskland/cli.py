@@ -22,6 +22,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.frames < 200:
         raise RisklandError(f"--frames: at least 200 frames give a stable p95, got {args.frames}")
     config = load_config(args.config)
+    if args.e2e:
+        from riskland.e2e_bench import format_e2e_report, run_e2e_bench
+
+        if not args.standby_s > 0:
+            raise RisklandError(f"--standby-s: must be > 0, got {args.standby_s}")
+        if args.model:
+            config = dataclasses.replace(config, perception=dataclasses.replace(config.perception, model=args.model))
+        report = run_e2e_bench(config, args.autopilot, args.standby_s, progress=not args.json and sys.stderr.isatty())
+        print(json.dumps(report) if args.json else format_e2e_report(report))
+        return 0
     if args.landings < 0:
         raise RisklandError(f"--landings: must be ≥ 0, got {args.landings}")
     report = bench_report(config, args.frames, args.threads, args.landings, progress=not args.json and sys.stderr.isatty(), model_path=args.model)
@@ -336,6 +346,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--landings", type=int, default=3, help="whole emulated landings to time (default 3; 0 skips)")
     bench.add_argument("--model", default=_default_model(), help="segmentation model to time (default: models/riskland-unet.onnx)")
     bench.add_argument("--config", help="TOML configuration (default: built-in defaults)")
+    bench.add_argument("--e2e", action="store_true",
+                       help="instead: fly riskland serve against the MAVLink test vehicle, for frame→setpoint latency, setpoint intervals and STANDBY CPU")
+    bench.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="--e2e: the test vehicle's dialect (default px4)")
+    bench.add_argument("--standby-s", type=float, default=20.0, help="--e2e: seconds of STANDBY to measure the CPU over, per setting (default 20)")
     bench.set_defaults(func=_cmd_bench)
 
     demo = sub.add_parser("demo", help="fly one emulated emergency landing and write a video, a plot and a summary")

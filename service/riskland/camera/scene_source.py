@@ -40,12 +40,13 @@ class SceneSource:
         return north_m - float(self.origin[0]), east_m - float(self.origin[1])
 
     def grab(self, now: float, pose_at: Callable[[float], Pose | None]) -> SceneView | None:
-        """The frame captured now, rendered at the pose of now; its `pose` is that local one."""
+        """The frame captured now, rendered at the pose of now; its `pose` is that local one,
+        and its `t` the daemon's time, like a real camera's frame."""
         pose = pose_at(now)
         if pose is None:
             return None
         north, east = self.to_scene(pose.north_m, pose.east_m)
-        return replace(self.camera.render(replace(pose, north_m=north, east_m=east), now - self.t0), pose=pose)
+        return replace(self.camera.render(replace(pose, north_m=north, east_m=east), now - self.t0), pose=pose, t=now)
 
     def covers(self, north_m: float, east_m: float) -> bool:
         half_ns, half_ew = (e / 2 for e in self.scene.extent_m)

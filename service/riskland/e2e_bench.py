@@ -1,0 +1,196 @@
+"""`riskland bench --e2e`: the real daemon, in this process, flown against the MAVLink test
+vehicle (`riskland sim-vehicle`, a separate process, like an autopilot), on loopback.
+
+Two sessions against one hovering vehicle:
+1. STANDBY with the warm memory off: the CPU the daemon costs while it only waits;
+2. STANDBY at the configured warm rate, then the trigger command from a ground-station link,
+   and a whole landing.
+
+From the second session's flight log come the two numbers the control loop is judged by:
+- frame → setpoint: from a frame's capture time to the moment the first setpoint computed from
+  it went to MAVSDK (`sent_t`); it holds the render or grab, the segmentation, the core and any
+  wait for the control step;
+- the interval between setpoints while riskland is in control.
+CPU shares are of one core, from the process's CPU time over a wall-clock window: the daemon's
+threads (MAVSDK's core, inference, the event loop) together.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import json
+import logging
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from tqdm import tqdm
+
+from riskland.config import Config
+from riskland.control.lander import CONTROLLING, State
+from riskland.errors import RisklandError
+
+if TYPE_CHECKING:
+    from riskland.daemon import Daemon
+
+TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET = 31010, (1, 191)
+_READY_TIMEOUT_S = 30.0
+_LANDING_TIMEOUT_S = 240.0
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _percentiles(values: list[float], *qs: float) -> list[float | None]:
+    return [round(float(np.percentile(values, q)), 2) if values else None for q in qs]
+
+
+def flight_log_latencies(records: list[dict]) -> dict[str, float | int | None]:
+    """Frame→setpoint latencies and setpoint intervals, in ms, from a flight log's decisions."""
+    decisions = [r for r in records if r.get("kind") == "decision"]
+    latencies = [(r["sent_t"] - r["frame"]["t"]) * 1e3 for r in decisions if r.get("sent_t") is not None and r["frame"] is not None]
+    sent = [r["sent_t"] for r in decisions if r.get("sent_t") is not None and State(r["state"]) in CONTROLLING]
+    intervals = list(np.diff(sent) * 1e3)
+    p50, p95 = _percentiles(latencies, 50, 95)
+    i50, i99, imax = _percentiles(intervals, 50, 99, 100)
+    return {
+        "frames": len(latencies),
+        "frame_to_setpoint_ms_p50": p50,
+        "frame_to_setpoint_ms_p95": p95,
+        "setpoints": len(sent),
+        "setpoint_interval_ms_p50": i50,
+        "setpoint_interval_ms_p99": i99,
+        "setpoint_interval_ms_max": imax,
+    }
+
+
+@contextmanager
+def test_vehicle(autopilot: str, folder: Path) -> Iterator[tuple[str, str]]:
+    """`riskland sim-vehicle` hovering 40 m over the scene's centre, in its own process as an
+    autopilot would be; yields the companion's and a ground station's link URLs (listening on
+    loopback). Its output goes to `folder`/vehicle.out, and is quoted when something fails."""
+    companion, gcs = _free_udp_port(), _free_udp_port()
+    output = folder / "vehicle.out"
+    with output.open("w") as out:
+        vehicle = subprocess.Popen(
+            [sys.executable, "-m", "riskland.cli", "sim-vehicle", "--autopilot", autopilot, "--out", f"udpout://127.0.0.1:{companion}",
+             "--gcs", f"udpout://127.0.0.1:{gcs}", "--start", "0", "0", "40", "--duration", "900"],
+            stdout=out, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+    try:
+        yield f"udpin://127.0.0.1:{companion}", f"udpin://127.0.0.1:{gcs}"
+    except RisklandError as err:
+        raise RisklandError(f"{err}; the test vehicle said: {output.read_text()[-600:]}") from None
+    finally:
+        vehicle.terminate()
+        vehicle.wait(timeout=10)
+
+
+async def until_ready(daemon: Daemon, run: asyncio.Task) -> None:
+    """Until the daemon could take the vehicle over; its own error if it stops first."""
+    deadline = time.monotonic() + _READY_TIMEOUT_S
+    while daemon.commander is None or daemon.tracker.takeover_refusal(daemon.clock(), daemon.config.triggers.min_altitude_m, 1.0):
+        if run.done():
+            run.result()
+            raise RisklandError("the daemon stopped before it was ready")
+        if time.monotonic() > deadline:
+            raise RisklandError(f"the daemon was not ready to take over the test vehicle within {_READY_TIMEOUT_S:g} s")
+        await asyncio.sleep(0.1)
+
+
+async def until_landed(run: asyncio.Task, log_dir: Path) -> dict:
+    """Until the daemon writes its landing record; the record."""
+    deadline = time.monotonic() + _LANDING_TIMEOUT_S
+    while not (records := sorted(log_dir.glob("landing-*.json"))):
+        if run.done():
+            run.result()
+            raise RisklandError("the daemon stopped during the landing")
+        if time.monotonic() > deadline:
+            raise RisklandError(f"no landing record within {_LANDING_TIMEOUT_S:g} s of the trigger")
+        await asyncio.sleep(0.2)
+    return json.loads(records[-1].read_text())
+
+
+async def _session(config: Config, standby_s: float, gcs_url: str | None, bar: tqdm) -> dict[str, object]:
+    """One daemon: ready, `standby_s` of STANDBY measured, then (with `gcs_url`) a landing."""
+    from riskland.daemon import Daemon
+    from riskland.vehicle.ground_station import result_name, send_command
+
+    daemon = Daemon(config)
+    run = asyncio.create_task(daemon.run())
+    try:
+        await until_ready(daemon, run)
+        await asyncio.sleep(1.0)  # past the first warm frames and the parameter reads
+        cpu, wall = time.process_time(), time.monotonic()
+        await asyncio.sleep(standby_s)
+        result: dict[str, object] = {"standby_cpu_pct": round(100 * (time.process_time() - cpu) / (time.monotonic() - wall), 1)}
+        bar.update()
+        if gcs_url is None:
+            return result
+        answer = await asyncio.to_thread(send_command, gcs_url, TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET)
+        if answer != 0:
+            raise RisklandError(f"the daemon answered the trigger {result_name(answer)}")
+        result["landing"] = await until_landed(run, Path(config.log.dir))
+        bar.update()
+        return result
+    finally:
+        daemon.request_stop("bench done")
+        await run
+
+
+def run_e2e_bench(config: Config, autopilot: str = "px4", standby_s: float = 20.0, progress: bool = True) -> dict[str, object]:
+    """The daemon against the test vehicle hovering 40 m over the built-in scene: STANDBY CPU
+    (warm memory off, then at the configured rate) and one landing's latencies."""
+    with tempfile.TemporaryDirectory(prefix="riskland-e2e-") as tmp, test_vehicle(autopilot, Path(tmp)) as (companion_url, gcs_url):
+        link = dataclasses.replace(config.link, url=companion_url)
+        cold_log, warm_log = Path(tmp) / "cold", Path(tmp) / "warm"
+        cold = dataclasses.replace(config, link=link, log=dataclasses.replace(config.log, dir=str(cold_log)), service=dataclasses.replace(config.service, warm_rate_hz=0.0))
+        warm = dataclasses.replace(config, link=link, log=dataclasses.replace(config.log, dir=str(warm_log)))
+        riskland_log = logging.getLogger("riskland")
+        level = riskland_log.level
+        riskland_log.setLevel(logging.ERROR)  # the daemon's status lines would break the bar
+        try:
+            with tqdm(total=3, desc="e2e bench", unit="phase", disable=not progress, leave=False) as bar:
+                cold_result = asyncio.run(_session(cold, standby_s, None, bar))
+                warm_result = asyncio.run(_session(warm, standby_s, gcs_url, bar))
+        finally:
+            riskland_log.setLevel(level)
+        records = [json.loads(line) for path in sorted(warm_log.glob("flight-*.jsonl")) for line in path.read_text().splitlines() if line.strip()]
+    landing = warm_result["landing"]
+    assert isinstance(landing, dict)
+    return {
+        "autopilot": autopilot,
+        "segmenter": landing["segmenter"],
+        "control_rate_hz": config.service.control_rate_hz,
+        "perception_rate_hz": config.service.perception_rate_hz,
+        "warm_rate_hz": config.service.warm_rate_hz,
+        **flight_log_latencies(records),
+        "standby_cpu_pct_cold": cold_result["standby_cpu_pct"],
+        "standby_cpu_pct_warm": warm_result["standby_cpu_pct"],
+        "landing": {k: landing[k] for k in ("final_state", "success", "touchdown_xy_m", "time_s", "takeover_latency_s", "warm_memory")},
+    }
+
+
+def format_e2e_report(report: dict[str, object]) -> str:
+    landing = report["landing"]
+    assert isinstance(landing, dict)
+    return "\n".join(
+        [
+            f"end to end: riskland serve against the test vehicle ({report['autopilot']}), {report['segmenter']}",
+            f"  frame → setpoint      p50 {report['frame_to_setpoint_ms_p50']} ms   p95 {report['frame_to_setpoint_ms_p95']} ms   ({report['frames']} frames; target p95 ≤ 50 ms)",
+            f"  setpoint interval     p50 {report['setpoint_interval_ms_p50']} ms   p99 {report['setpoint_interval_ms_p99']} ms   max {report['setpoint_interval_ms_max']} ms   ({report['setpoints']} setpoints; target p99 ≤ 60 ms)",
+            f"  STANDBY CPU (of one core)   warm memory off {report['standby_cpu_pct_cold']}%   at {report['warm_rate_hz']} Hz {report['standby_cpu_pct_warm']}%",
+            f"  the landing: {landing['final_state']}, success {landing['success']}, {landing['time_s']} s, takeover {landing['takeover_latency_s']} s",
+        ]
+    )
