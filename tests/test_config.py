@@ -69,8 +69,11 @@ def test_arrays_load_as_tuples_of_their_element_type() -> None:
     assert config.camera.origin_ne_m == (12.0, -3.5) and isinstance(config.camera.origin_ne_m[0], float)
 
 
-def test_the_shipped_sitl_configurations_are_valid() -> None:
-    for path in sorted((Path(__file__).resolve().parents[1] / "sitl_configs").glob("*/*.toml")):
+def test_the_shipped_configurations_are_valid() -> None:
+    root = Path(__file__).resolve().parents[1]
+    paths = sorted((root / "sitl_configs").glob("*/*.toml")) + [root / "systemd" / "riskland.toml"]
+    assert {p.parent.name for p in paths} >= {"ardupilot", "px4", "systemd"}
+    for path in paths:
         load_config(path)
 
 

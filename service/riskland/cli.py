@@ -278,6 +278,20 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_install_service(args: argparse.Namespace) -> int:
+    from riskland.install_service import install_service
+
+    for line in install_service(args.prefix, args.dry_run):
+        print(line)
+    if args.dry_run:
+        print("dry run: nothing was changed")
+    elif args.prefix == "/":
+        print("next: edit /etc/riskland/riskland.toml, then: systemctl daemon-reload && systemctl enable --now riskland")
+    else:
+        print(f"next: copy {args.prefix} onto the companion computer's root, then run systemd-sysusers and systemctl daemon-reload there")
+    return 0
+
+
 def _cmd_sim_vehicle(args: argparse.Namespace) -> int:
     import signal
 
@@ -436,6 +450,11 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--config", help="TOML configuration: [link], [camera], [triggers], [log] and the method's sections (default: built-in defaults)")
     serve.add_argument("--verbose", action="store_true", help="debug-level log lines")
     serve.set_defaults(func=_cmd_serve)
+
+    install = sub.add_parser("install-service", help="create the riskland user, /etc/riskland, the state and log folders and the systemd unit")
+    install.add_argument("--prefix", default="/", help="install under this root instead of / (for an image, or to look first)")
+    install.add_argument("--dry-run", action="store_true", help="print what would be done, and do nothing")
+    install.set_defaults(func=_cmd_install_service)
 
     sim = sub.add_parser("sim-vehicle", help="a MAVLink test vehicle (PX4 or ArduPilot dialect) to try riskland serve without SITL")
     sim.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="which autopilot it speaks as (default px4)")

@@ -13,7 +13,9 @@ The asyncio wiring around the pure core:
 - the companion's HEARTBEAT at 1 Hz, status lines for journald, and a JSON-lines flight log
   (every decision and telemetry sample of an emergency; events and 1 Hz telemetry otherwise)
   flushed per line and fsynced every second;
-- a watchdog thread hands back if the control loop stops stepping while in control.
+- a watchdog thread hands back if the control loop stops stepping while in control;
+- under systemd (`Type=notify`), READY=1 once the autopilot, the camera and the model are up,
+  STATUS= with each status line, and WATCHDOG=1 from the control task.
 On SIGTERM or SIGINT it hands back first (`lander.abort_mode`), then exits. After each
 emergency it writes `landing-<UTC time>.json` and returns to STANDBY.
 """
@@ -44,6 +46,7 @@ from riskland.geometry import CameraModel
 from riskland.perception.classes import load_risk_table, risk_lut
 from riskland.perception.segmenter import open_segmenter
 from riskland.recording import DecisionLog, plain
+from riskland.sd_notify import Notifier
 from riskland.telemetry import Telemetry
 from riskland.trajectory_plot import plot_trajectory
 from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, climb_thrust
@@ -80,9 +83,10 @@ def _unused_path(folder: Path, stem: str, suffix: str) -> Path:
 
 
 class Daemon:
-    def __init__(self, config: Config, clock=time.monotonic, wall=time.time) -> None:
+    def __init__(self, config: Config, clock=time.monotonic, wall=time.time, notifier: Notifier | None = None) -> None:
         self.config = config
         self.clock, self.wall = clock, wall
+        self.notifier = notifier or Notifier()
         self.camera_model = CameraModel.from_config(config.camera)
         self.lander = Lander(config, self.camera_model)
         link = config.link
@@ -148,6 +152,8 @@ class Daemon:
             else:
                 camera.update(scene=self.source.scene.name, scene_t0=self.source.t0)  # the daemon's time at the scene's t = 0
             self._event("ready", url=str(self.link.url), **camera)
+            status = self.tracker.status
+            self.notifier.ready(f"STANDBY; {status.autopilot.value if status else 'autopilot'} on {self.link.url}")
             self._tasks = [
                 asyncio.create_task(coro, name=name)
                 for name, coro in (
@@ -168,6 +174,7 @@ class Daemon:
 
     async def _connect(self) -> None:
         log.info("connecting to the autopilot on %s", self.link.url)
+        self.notifier.status(f"waiting for the autopilot on {self.link.url}")
         await self.link.open(self._on_message, self.clock)
         link = self.config.link
         status = self.tracker.status
@@ -198,6 +205,7 @@ class Daemon:
         return {}
 
     async def _shutdown(self) -> None:
+        self.notifier.stopping(f"stopping ({self._stop_reason or 'stop'}) in {self.lander.state.value}")
         for task in self._tasks:
             task.cancel()
         await asyncio.gather(*self._tasks, return_exceptions=True)
@@ -223,6 +231,7 @@ class Daemon:
         self.flight_log.sync()
         self.flight_log.close()
         self.link.close()
+        self.notifier.close()
         self._inference.shutdown(wait=False, cancel_futures=True)
 
     # -- messages -----------------------------------------------------------------------------
@@ -265,11 +274,17 @@ class Daemon:
         """A step every period, and one at once when a new risk frame is ready, so the frame's
         setpoint does not wait for the next tick; the period then counts from that step."""
         period = 1.0 / self.config.service.control_rate_hz
-        next_t = self.clock()
+        # systemd's watchdog hears from this task, so a stuck control loop gets the process
+        # restarted; the in-process watchdog has handed back long before.
+        ping_s = self.notifier.watchdog_s / 3 if self.notifier.watchdog_s else None
+        next_t = last_ping = self.clock()
         while True:
             self._wake_control.clear()
             self._control_step()
             self._watchdog.beat(self.lander.state in CONTROLLING)
+            if ping_s is not None and self.clock() - last_ping >= ping_s:
+                self.notifier.watchdog()
+                last_ping = self.clock()
             next_t += period
             if next_t < self.clock() - period:
                 next_t = self.clock()  # fell behind: step on from now, no burst
@@ -423,6 +438,7 @@ class Daemon:
         else:
             parts.append("no position yet")
         log.info("%s", "; ".join(parts))
+        self.notifier.status("; ".join(parts))
 
     def _record(self, decision, telemetry: Telemetry | None, now: float, sent_t: float | None) -> None:
         in_emergency = self.episode is not None
