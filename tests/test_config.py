@@ -91,3 +91,19 @@ def test_a_missing_file_names_the_file(tmp_path: Path) -> None:
 
 def test_every_default_is_inside_its_own_range() -> None:
     config_from_dict(tomllib.loads(defaults_toml()))
+
+
+def test_the_readme_table_lists_every_key_as_the_schema_does() -> None:
+    from riskland.config import reference_markdown
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    start, end = "<!-- config-table:start -->\n", "<!-- config-table:end -->"
+    assert start in readme and end in readme, "the README lost its configuration table's markers"
+    table = readme[readme.index(start) + len(start) : readme.index(end)]
+    assert table == reference_markdown(), "the README's configuration table is stale: paste `riskland config --markdown` between its markers"
+
+
+def test_units_come_from_the_key_names() -> None:
+    from riskland.config import key_unit
+
+    assert [key_unit(k) for k in ("max_climb_m_s", "ceiling_m", "open_timeout_s", "warm_rate_hz", "hfov_deg", "beta_per_m", "alpha")] == ["m/s", "m", "s", "Hz", "°", "1/m", ""]

@@ -338,6 +338,10 @@ def _cmd_config(args: argparse.Namespace) -> int:
     if args.check:
         load_config(args.check)
         print(f"{args.check}: ok")
+    elif args.markdown:
+        from riskland.config import reference_markdown
+
+        print(reference_markdown(), end="")
     else:
         print(defaults_toml(), end="")
     return 0
@@ -476,6 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     config = sub.add_parser("config", help="print the documented default configuration, or check a file")
     config.add_argument("--check", metavar="FILE", help="validate FILE and report the first key at fault")
+    config.add_argument("--markdown", action="store_true", help="print every key as a Markdown table (the README's Configuration table)")
     config.set_defaults(func=_cmd_config)
 
     states = sub.add_parser("states", help="print the lander's state machine as a Mermaid diagram")

@@ -13,6 +13,7 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any, get_args, get_origin, get_type_hints
 
 from riskland.errors import ConfigError
@@ -378,21 +379,52 @@ def _toml_value(value: Any) -> str:
     return repr(value)
 
 
+def _bounds(meta: dict[str, Any]) -> list[str]:
+    bounds = []
+    if meta["lo"] is not None:
+        bounds.append(f"{'>' if meta['lo_open'] else '≥'} {meta['lo']}")
+    if meta["hi"] is not None:
+        bounds.append(f"≤ {meta['hi']}")
+    if meta["choices"]:
+        bounds.append("one of " + ", ".join(meta["choices"]))
+    return bounds
+
+
+def _documented_fields() -> Iterator[tuple[str, dataclasses.Field]]:
+    for section in dataclasses.fields(Config):
+        for f in dataclasses.fields(section.default_factory()):  # type: ignore[misc]
+            yield section.name, f
+
+
 def defaults_toml() -> str:
     """The default configuration as commented TOML: every key, its meaning and its range."""
     lines = ["# riskland configuration: every key is optional; these are the defaults."]
-    for section in dataclasses.fields(Config):
-        lines += ["", f"[{section.name}]"]
-        for f in dataclasses.fields(section.default_factory()):  # type: ignore[misc]
-            meta = f.metadata
-            bounds = []
-            if meta["lo"] is not None:
-                bounds.append(f"{'>' if meta['lo_open'] else '≥'} {meta['lo']}")
-            if meta["hi"] is not None:
-                bounds.append(f"≤ {meta['hi']}")
-            if meta["choices"]:
-                bounds.append("one of " + ", ".join(meta["choices"]))
-            suffix = f" ({'; '.join(bounds)})" if bounds else ""
-            lines.append(f"# {meta['doc']}{suffix}")
-            lines.append(f"{f.name} = {_toml_value(f.default)}")
+    current = None
+    for section, f in _documented_fields():
+        if section != current:
+            lines += ["", f"[{section}]"]
+            current = section
+        bounds = _bounds(f.metadata)
+        suffix = f" ({'; '.join(bounds)})" if bounds else ""
+        lines.append(f"# {f.metadata['doc']}{suffix}")
+        lines.append(f"{f.name} = {_toml_value(f.default)}")
+    return "\n".join(lines) + "\n"
+
+
+# The unit is in the key's name; the longest suffix that matches wins.
+_UNITS = {"_m_s": "m/s", "_m": "m", "_s": "s", "_hz": "Hz", "_deg": "°", "_px": "px", "_pct": "%", "_per_m": "1/m", "_ne_m": "m"}
+
+
+def key_unit(name: str) -> str:
+    """The unit a key's name carries (`open_timeout_s`: s), or "" for a plain number or text."""
+    matches = [suffix for suffix in _UNITS if name.endswith(suffix)]
+    return _UNITS[max(matches, key=len)] if matches else ""
+
+
+def reference_markdown() -> str:
+    """Every key as a Markdown table: key, default, unit, range and meaning (the README's)."""
+    lines = ["| key | default | unit | range | meaning |", "|---|---|---|---|---|"]
+    for section, f in _documented_fields():
+        doc = f.metadata["doc"].replace("|", "\\|")
+        lines.append(f"| `{section}.{f.name}` | `{_toml_value(f.default)}` | {key_unit(f.name)} | {'; '.join(_bounds(f.metadata))} | {doc} |")
     return "\n".join(lines) + "\n"
