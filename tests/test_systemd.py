@@ -5,7 +5,6 @@ under a fake NOTIFY_SOCKET whose watchdog pings stop when the control task stall
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import re
 import shutil
 import socket
@@ -178,42 +177,26 @@ def test_an_unreachable_socket_is_logged_once_and_never_raised(caplog: pytest.Lo
 def test_the_daemon_notifies_systemd_through_a_landing_and_its_pings_stop_when_the_control_task_stalls(tmp_path: Path) -> None:
     """Against the test vehicle: READY=1 once the link is up, STATUS= at each state of the
     landing, WATCHDOG=1 every WatchdogSec/3 from the control task, and none while it is stuck."""
-    from riskland.config import Config
-    from riskland.daemon import Daemon
-    from riskland.e2e_bench import TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET, test_vehicle, until_landed, until_ready
-    from riskland.vehicle.ground_station import send_command
+    from inprocess import land_once
 
     watchdog_s, stall_s = 0.6, 1.5
     sink = NotifySocket(tmp_path / "notify")
 
-    async def fly(companion_url: str, gcs_url: str) -> tuple[float, float]:
-        config = Config()
-        config = dataclasses.replace(config, link=dataclasses.replace(config.link, url=companion_url), log=dataclasses.replace(config.log, dir=str(tmp_path / "logs")))
-        notifier = Notifier({"NOTIFY_SOCKET": sink.path, "WATCHDOG_USEC": str(int(watchdog_s * 1e6))})
-        daemon = Daemon(config, notifier=notifier)
-        run = asyncio.create_task(daemon.run())
-        try:
-            await until_ready(daemon, run)
-            assert await asyncio.to_thread(send_command, gcs_url, TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET) == 0
-            await until_landed(run, tmp_path / "logs")
-            await asyncio.sleep(1.0)
-            step = daemon._control_step
+    async def stall(daemon) -> tuple[float, float]:
+        await asyncio.sleep(1.0)
+        step = daemon._control_step
 
-            def stuck() -> None:  # one control step that never ends in time: a hung pipeline
-                daemon._control_step = step
-                time.sleep(stall_s)
+        def stuck() -> None:  # one control step that never ends in time: a hung pipeline
+            daemon._control_step = step
+            time.sleep(stall_s)
 
-            stalled_at = time.monotonic()
-            daemon._control_step = stuck
-            await asyncio.sleep(stall_s + 1.5)
-            return stalled_at, stalled_at + stall_s
-        finally:
-            daemon.request_stop("test done")
-            await run
+        stalled_at = time.monotonic()
+        daemon._control_step = stuck
+        await asyncio.sleep(stall_s + 1.5)
+        return stalled_at, stalled_at + stall_s
 
     try:
-        with test_vehicle("px4", tmp_path) as (companion_url, gcs_url):
-            stall_from, stall_to = asyncio.run(fly(companion_url, gcs_url))
+        _, (stall_from, stall_to) = land_once(tmp_path / "logs", notifier=Notifier({"NOTIFY_SOCKET": sink.path, "WATCHDOG_USEC": str(int(watchdog_s * 1e6))}), after=stall)
     finally:
         sink.close()
     messages = [m for _, m in sink.messages]

@@ -278,6 +278,14 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from riskland.replay import replay
+
+    for path in replay(args.log, args.out, progress=sys.stderr.isatty()):
+        print(f"wrote {path}")
+    return 0
+
+
 def _cmd_install_service(args: argparse.Namespace) -> int:
     from riskland.install_service import install_service
 
@@ -454,6 +462,11 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--config", help="TOML configuration: [link], [camera], [triggers], [log] and the method's sections (default: built-in defaults)")
     serve.add_argument("--verbose", action="store_true", help="debug-level log lines")
     serve.set_defaults(func=_cmd_serve)
+
+    rep = sub.add_parser("replay", help="draw each emergency of a flight log as an annotated video, as the live run saw it")
+    rep.add_argument("log", help="a flight-<UTC time>.jsonl of riskland serve")
+    rep.add_argument("--out", default="riskland-replay", help="output folder (default ./riskland-replay)")
+    rep.set_defaults(func=_cmd_replay)
 
     install = sub.add_parser("install-service", help="create the riskland user, /etc/riskland, the state and log folders and the systemd unit")
     install.add_argument("--prefix", default="/", help="install under this root instead of / (for an image, or to look first)")

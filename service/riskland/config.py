@@ -220,6 +220,10 @@ class ServiceConfig:
 @dataclass(frozen=True)
 class LogConfig:
     dir: str = param("riskland-logs", "Folder for the flight logs (JSON lines) and one landing-<UTC time>.json per emergency.")
+    video: bool = param(
+        False,
+        "Also write landing-<UTC time>.mp4 per emergency: each frame with its risk and the spots chosen, as riskland replay draws them. Costs CPU for the drawing and the H.264 encoder.",
+    )
 
 
 @dataclass(frozen=True)
@@ -360,6 +364,14 @@ def parse_toml(text: str, source: str, error: type[Exception] = ConfigError) -> 
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise error(f"{source}: not valid TOML ({err})") from None
+
+
+def redacted(config: Config) -> dict[str, dict[str, Any]]:
+    """The configuration as TOML-ready sections for a log, the signing key left out (a log is
+    no place for a secret); `config_from_dict` reads it back."""
+    data = {f.name: dataclasses.asdict(getattr(config, f.name)) for f in dataclasses.fields(Config)}
+    data["triggers"].pop("signing_key")
+    return data
 
 
 def load_config(path: str | Path | None) -> Config:

@@ -38,7 +38,7 @@ from pymavlink.dialects.v20 import all as mavlink
 
 from riskland.camera.opencv_source import OpenCVSource
 from riskland.camera.scene_source import SceneSource, open_scene
-from riskland.config import Config
+from riskland.config import Config, redacted
 from riskland.control.lander import MODE_COMMAND, CONTROLLING, TERMINAL, Command, Event, Lander, LanderInput, RiskFrame, State
 from riskland.episode import Episode
 from riskland.errors import RisklandError
@@ -49,6 +49,7 @@ from riskland.recording import DecisionLog, plain
 from riskland.sd_notify import Notifier
 from riskland.telemetry import Telemetry
 from riskland.trajectory_plot import plot_trajectory
+from riskland.video import LandingVideo
 from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, climb_thrust
 from riskland.vehicle.link import AutopilotLink
 from riskland.vehicle.offboard import OffboardCommander
@@ -115,6 +116,9 @@ class Daemon:
         self._failsafe: Trigger | None = None
         self._cancel = False
         self._frame: RiskFrame | None = None
+        self._frame_image: np.ndarray | None = None  # the camera image of _frame, for the video
+        self._landing_path: Path | None = None  # landing-<UTC at the trigger>.json
+        self._video: LandingVideo | None = None
         self._stop = asyncio.Event()
         self._wake_perception = asyncio.Event()
         self._wake_control = asyncio.Event()
@@ -146,6 +150,7 @@ class Daemon:
                 connect.cancel()
                 return
             connect.result()
+            self._event("config", config=redacted(self.config), signed_commands=bool(self.config.triggers.signing_key))
             camera: dict[str, object] = {"camera": self.config.camera.source}
             if isinstance(self.source, OpenCVSource):
                 camera.update(uri=self.config.camera.uri, first_frame_t=self.source.started_t)
@@ -295,11 +300,15 @@ class Daemon:
         now = self.clock()
         telemetry = self.tracker.latest()
         frame, self._frame = self._frame, None
+        image = self._frame_image
         failsafe, self._failsafe = self._failsafe, None
         cancel, self._cancel = self._cancel, False
         if failsafe is not None and self.lander.state is State.STANDBY:
             status = self.tracker.status
             self.episode = Episode(now, {"kind": failsafe.kind, "source": list(failsafe.source), "detail": failsafe.detail}, status.autopilot.value if status else "", telemetry)
+            self._landing_path = _unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json")
+            if self.config.log.video:
+                self._video = LandingVideo(self._landing_path.with_suffix(".mp4"), self.camera_model, self.config.stabilizer.tau_m, self.config.service.perception_rate_hz)
             if self.lander.warm_frames:
                 seen, high = self.lander.pipeline.memory.coverage_m2(self.config.risk.high_level)
                 self.episode.warm_memory = {"frames": self.lander.warm_frames, "seen_m2": round(seen, 1), "high_m2": round(high, 1)}
@@ -312,11 +321,13 @@ class Daemon:
             self._wake_perception.set()  # the emergency's first frame now, not at the next warm one
         if self.episode is not None:
             self.episode.observe(decision, telemetry)
+            if self._video is not None and decision.frame is not None and frame is not None and image is not None:
+                self._video.add(image, frame.risk, decision, frame.pose, decision.t - self.episode.t_trigger)
         commander, sent_t = self.commander, None
         if commander is not None and telemetry is not None and decision.setpoint is not None and not self._watchdog.fired:
             commander.stream(decision.setpoint, telemetry, now)
             sent_t = self.clock()
-        self._record(decision, telemetry, now, sent_t)
+        self._record(decision, telemetry, now, sent_t, frame.pose if decision.frame is not None and frame is not None else None)
         if decision.state is not self._last_state:
             self._status_line(decision.state, decision.event.value if decision.event else "", telemetry)
             self._last_state = decision.state
@@ -356,12 +367,12 @@ class Daemon:
             if controlling or warm:
                 try:
                     # The worker gets copies: the event loop keeps feeding the tracker meanwhile.
-                    frame = await loop.run_in_executor(self._inference, self._perceive, started, self.tracker.latest(), self.tracker.history())
+                    seen = await loop.run_in_executor(self._inference, self._perceive, started, self.tracker.latest(), self.tracker.history())
                 except Exception:
                     log.exception("perception failed; the lander's frame timeout decides")
                 else:
-                    self._frame = frame or self._frame
-                    if frame is not None:
+                    if seen is not None:
+                        self._frame, self._frame_image = seen
                         self._wake_control.set()
             period = 1.0 / (service.perception_rate_hz if controlling else service.warm_rate_hz or service.perception_rate_hz)
             await self._sleep(period - (self.clock() - started), self._wake_perception)
@@ -373,16 +384,16 @@ class Daemon:
             await asyncio.wait_for(wake.wait(), max(seconds, 0.0))
         return wake.is_set()
 
-    def _perceive(self, t: float, latest: Telemetry | None, history: PoseHistory) -> RiskFrame | None:
+    def _perceive(self, t: float, latest: Telemetry | None, history: PoseHistory) -> tuple[RiskFrame, np.ndarray] | None:
         """The newest frame, segmented, with the pose at its capture time from the telemetry's
-        ring buffer (the scene source renders its frame at that very pose); None without a new
-        frame or recent telemetry."""
+        ring buffer (the scene source renders its frame at that very pose), and its image;
+        None without a new frame or recent telemetry."""
         if latest is None or t - latest.t > self.config.lander.telemetry_timeout_s:
             return None
         view = self.source.grab(t, history.pose_at)
         if view is None:
             return None
-        return RiskFrame(view.t, self.segmenter.risk(view), view.pose)
+        return RiskFrame(view.t, self.segmenter.risk(view), view.pose), view.image
 
     def _plot(self, source: SceneSource, episode: Episode, summary: dict, path: Path) -> None:
         track = np.array(episode.track)
@@ -440,10 +451,10 @@ class Daemon:
         log.info("%s", "; ".join(parts))
         self.notifier.status("; ".join(parts))
 
-    def _record(self, decision, telemetry: Telemetry | None, now: float, sent_t: float | None) -> None:
+    def _record(self, decision, telemetry: Telemetry | None, now: float, sent_t: float | None, frame_pose) -> None:
         in_emergency = self.episode is not None
         if in_emergency or decision.event is not None:
-            self.flight_log.write(decision, sent_t=sent_t)
+            self.flight_log.write(decision, sent_t=sent_t, frame_pose=frame_pose)
         if telemetry is not None and (in_emergency or now - self._last_telemetry_record >= 1.0):
             self.flight_log.write_record({"kind": "telemetry", "t_now": now, **plain(telemetry)})
             self._last_telemetry_record = now
@@ -472,7 +483,11 @@ class Daemon:
         }
         if final_state is not None:  # the service stopped before the lander finished
             summary["final_state"], summary["reason"] = final_state, self._stop_reason or "stop"
-        path = _unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json")
+        path, self._landing_path = self._landing_path or _unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json"), None
+        video, self._video = self._video, None
+        if video is not None:
+            summary["video"] = {"path": str(video.path), "dropped_frames": video.dropped}
+            asyncio.get_running_loop().run_in_executor(None, video.close)  # the last frames are still being encoded
         path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         if len(episode.track) >= 2 and isinstance(self.source, SceneSource):
             # The picture takes a few hundred ms: off the event loop.

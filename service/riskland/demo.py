@@ -11,17 +11,15 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
-import imageio_ffmpeg
-import numpy as np
 from tqdm import tqdm
 
 from riskland.config import Config
 from riskland.emulation.loop import FlightConfig, FlightStep, LandingResult, Segmenter, fly_landing
 from riskland.emulation.scene import Scene
 from riskland.geometry import CameraModel, Pose
-from riskland.overlay import STRIP_PX, draw_decision
+from riskland.overlay import annotate
 from riskland.trajectory_plot import plot_trajectory
+from riskland.video import VideoWriter, frame_size, pad_to_16
 
 
 @dataclass(frozen=True)
@@ -30,40 +28,6 @@ class DemoOutputs:
     trajectory: Path
     summary: Path
     result: LandingResult
-
-
-class VideoWriter:
-    """H.264 in yuv420p with the moov atom first: what browsers and READMEs play. OpenCV's
-    bundled FFmpeg writes only MPEG-4 Part 2, which they do not."""
-
-    def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
-        if size[0] % 16 or size[1] % 16:
-            raise ValueError(f"video frames must be multiples of 16 px, got {size}")
-        self._writer = imageio_ffmpeg.write_frames(
-            str(path),
-            size,
-            fps=fps,
-            codec="libx264",
-            pix_fmt_in="bgr24",
-            pix_fmt_out="yuv420p",
-            quality=None,
-            output_params=["-preset", "veryfast", "-crf", "23", "-movflags", "+faststart"],
-            macro_block_size=16,
-        )
-        self._writer.send(None)
-        self.frames = 0
-
-    def write(self, frame_bgr: np.ndarray) -> None:
-        self._writer.send(np.ascontiguousarray(frame_bgr).tobytes())
-        self.frames += 1
-
-    def close(self) -> None:
-        self._writer.close()
-
-
-def _pad_to_16(frame: np.ndarray) -> np.ndarray:
-    h, w = frame.shape[:2]
-    return cv2.copyMakeBorder(frame, 0, -h % 16, 0, -w % 16, cv2.BORDER_CONSTANT, value=(0, 0, 0))
 
 
 def run_demo(
@@ -81,8 +45,7 @@ def run_demo(
     camera = CameraModel.from_config(config.camera)
     flight = FlightConfig()
     fps = flight.rate_hz / flight.perception_every
-    size = _pad_to_16(np.zeros((camera.height_px + STRIP_PX, camera.width_px, 3), np.uint8)).shape[1::-1]
-    video = VideoWriter(out_dir / "landing.mp4", size, fps)
+    video = VideoWriter(out_dir / "landing.mp4", frame_size(camera), fps)
     bar = tqdm(desc="emulated flight", unit=" s", total=None, disable=not progress, bar_format="{desc}: {n:.1f}{unit} {postfix}")
 
     def observe(step: FlightStep) -> None:
@@ -90,8 +53,7 @@ def run_demo(
         target = d.target_ne
         distance = math.dist(target, step.pose.ground_xy) if target is not None else None
         if step.view is not None:
-            frame = draw_decision(step.view.image, step.risk, d, camera, step.pose, distance, config.stabilizer.tau_m)
-            video.write(_pad_to_16(frame))
+            video.write(pad_to_16(annotate(step.view.image, step.risk, d, camera, step.pose, config.stabilizer.tau_m)))
         if progress and (round(step.t * flight.rate_hz) % 15 == 0):
             bar.n = step.t
             bar.set_postfix_str(f"{d.state.value:<9} alt {step.pose.altitude_m:5.1f} m  to target {distance if distance is not None else float('nan'):5.1f} m")

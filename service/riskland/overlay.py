@@ -46,8 +46,10 @@ def draw_decision(
     pose: Pose,
     target_m: float | None = None,
     tau_m: float = 1.0,
+    elapsed_s: float | None = None,
 ) -> np.ndarray:
-    """The annotated frame, `STRIP_PX` taller than the camera image."""
+    """The annotated frame, `STRIP_PX` taller than the camera image; its clock reads
+    `elapsed_s` when given (time since the trigger), the decision's own time otherwise."""
     frame = tint_risk(image, risk) if risk is not None else image.copy()
     nadir = _point(camera.ground_to_image(pose, pose.ground_xy))
     scale = max(1, camera.width_px // 320)
@@ -69,10 +71,17 @@ def draw_decision(
         if q:
             cv2.circle(frame, q, 6 * scale, GREEN, 2 * scale, cv2.LINE_AA)
     strip = np.zeros((STRIP_PX, frame.shape[1], 3), np.uint8)
-    text = f"t {decision.t:5.1f} s   {decision.state.value:<9}   alt {pose.altitude_m:5.1f} m"
+    text = f"t {decision.t if elapsed_s is None else elapsed_s:5.1f} s   {decision.state.value:<9}   alt {pose.altitude_m:5.1f} m"
     if target_m is not None and math.isfinite(target_m):
         text += f"   to target {target_m:5.1f} m"
     if assessment is not None:
         text += f"   consistent {assessment.consistency}"
     cv2.putText(strip, text, (8, 26), cv2.FONT_HERSHEY_SIMPLEX, 0.5, WHITE, 1, cv2.LINE_AA)
     return np.vstack([frame, strip])
+
+
+def annotate(image: np.ndarray, risk: np.ndarray | None, decision: LanderDecision, camera: CameraModel, pose: Pose, tau_m: float, elapsed_s: float | None = None) -> np.ndarray:
+    """`draw_decision` with the distance from the pose to the decision's target."""
+    target = decision.target_ne
+    distance = math.dist(target, pose.ground_xy) if target is not None else None
+    return draw_decision(image, risk, decision, camera, pose, distance, tau_m, elapsed_s)

@@ -23,9 +23,10 @@ from riskland.errors import RisklandError
 from riskland.risk.pipeline import FrameAssessment, Spot
 
 SCHEMA_VERSION = 1
-SHELL_FIELDS = ("sent_t",)
+SHELL_FIELDS = ("sent_t", "frame_pose")
 """Keys the daemon adds to a decision's line, beside the lander's own: `sent_t`, when the step's
-setpoint went to the autopilot (null when none did)."""
+setpoint went to the autopilot (null when none did); `frame_pose`, the pose the step's frame was
+seen from (what `riskland replay` renders it at)."""
 
 
 def plain(value: Any) -> Any:

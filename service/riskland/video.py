@@ -1,0 +1,99 @@
+"""Annotated landing videos: H.264 files that browsers play, written by `riskland demo`, by the
+daemon during an emergency (`log.video`) and by `riskland replay`, all through `annotate`, so a
+replayed flight gives the frames the live one did."""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+from pathlib import Path
+
+import cv2
+import imageio_ffmpeg
+import numpy as np
+
+from riskland.control.lander import LanderDecision
+from riskland.geometry import CameraModel, Pose
+from riskland.overlay import STRIP_PX, annotate
+
+log = logging.getLogger("riskland")
+
+
+class VideoWriter:
+    """H.264 in yuv420p with the moov atom first: what browsers and READMEs play. OpenCV's
+    bundled FFmpeg writes only MPEG-4 Part 2, which they do not."""
+
+    def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
+        if size[0] % 16 or size[1] % 16:
+            raise ValueError(f"video frames must be multiples of 16 px, got {size}")
+        self._writer = imageio_ffmpeg.write_frames(
+            str(path),
+            size,
+            fps=fps,
+            codec="libx264",
+            pix_fmt_in="bgr24",
+            pix_fmt_out="yuv420p",
+            quality=None,
+            output_params=["-preset", "veryfast", "-crf", "23", "-movflags", "+faststart"],
+            macro_block_size=16,
+        )
+        self._writer.send(None)
+        self.frames = 0
+
+    def write(self, frame_bgr: np.ndarray) -> None:
+        self._writer.send(np.ascontiguousarray(frame_bgr).tobytes())
+        self.frames += 1
+
+    def close(self) -> None:
+        self._writer.close()
+
+
+def pad_to_16(frame: np.ndarray) -> np.ndarray:
+    h, w = frame.shape[:2]
+    return cv2.copyMakeBorder(frame, 0, -h % 16, 0, -w % 16, cv2.BORDER_CONSTANT, value=(0, 0, 0))
+
+
+def frame_size(camera: CameraModel) -> tuple[int, int]:
+    """(width, height) of an annotated frame, padded for H.264."""
+    return pad_to_16(np.zeros((camera.height_px + STRIP_PX, camera.width_px, 3), np.uint8)).shape[1::-1]
+
+
+class LandingVideo:
+    """One emergency's annotated video. `add` only queues the frame: drawing and encoding run in
+    a thread of their own, so the control loop never waits on them. With `block` False a full
+    queue drops the frame (and counts it) rather than hold the caller up."""
+
+    def __init__(self, path: Path, camera: CameraModel, tau_m: float, fps: float, block: bool = False, queue_frames: int = 60) -> None:
+        self.path = path
+        self.dropped = 0
+        self._camera, self._tau_m, self._block = camera, tau_m, block
+        self._writer = VideoWriter(path, frame_size(camera), fps)
+        self._queue: queue.Queue = queue.Queue(maxsize=queue_frames)
+        self._thread = threading.Thread(target=self._run, name="riskland-video", daemon=True)
+        self._thread.start()
+
+    def add(self, image: np.ndarray, risk: np.ndarray | None, decision: LanderDecision, pose: Pose, elapsed_s: float) -> None:
+        try:
+            self._queue.put((image, risk, decision, pose, elapsed_s), block=self._block)
+        except queue.Full:
+            self.dropped += 1
+
+    def _run(self) -> None:
+        failed = False
+        while (item := self._queue.get()) is not None:
+            if failed:
+                continue  # drain, so close() never waits on a full queue
+            image, risk, decision, pose, elapsed_s = item
+            try:
+                self._writer.write(pad_to_16(annotate(image, risk, decision, self._camera, pose, self._tau_m, elapsed_s)))
+            except Exception:  # a failing encoder loses the video, never the landing
+                log.exception("could not write %s; no more frames go to it", self.path)
+                failed = True
+
+    def close(self) -> int:
+        """Finish the file; the number of frames written."""
+        self._queue.put(None)
+        self._thread.join()
+        self._writer.close()
+        return self._writer.frames
