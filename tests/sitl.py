@@ -25,9 +25,11 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from riskland.config import load_config
 from riskland.vehicle.dialect import MODE_MESSAGE, Autopilot, decode_mode
 from riskland.vehicle.link import open_mavlink
 
+REPO = Path(__file__).resolve().parents[1]
 SITL_ROOT = Path(os.environ.get("RISKLAND_SITL") or Path(__file__).resolve().parents[2] / "shared" / "sitl")
 TRIGGER, CANCEL = 31010, 31011
 COMPANION = (1, 191)
@@ -202,11 +204,11 @@ def mode_after(seen: Seen, t: float, modes: set[str]) -> float | None:
 
 
 @contextmanager
-def riskland_serve(config_path: Path, log_path: Path) -> Iterator[subprocess.Popen]:
+def riskland_serve(config_path: Path, log_path: Path, cwd: Path | None = None) -> Iterator[subprocess.Popen]:
     """`riskland serve` in its own process, its output in a file; ended with SIGINT at the end
     unless the test ended it itself."""
     with log_path.open("w") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "riskland.cli", "serve", "--config", str(config_path)], stdout=out, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen([sys.executable, "-m", "riskland.cli", "serve", "--config", str(config_path)], stdout=out, stderr=subprocess.STDOUT, cwd=cwd)
         try:
             yield proc
         finally:
@@ -330,13 +332,27 @@ def write_config(path: Path, profile: Profile, log_dir: Path, camera: str = 'sou
 TAKEOVER_LIMIT_S = 1.0
 
 
+def shipped_config(profile: Profile) -> Path | None:
+    """sitl_configs/<autopilot>/riskland.toml, when its link is where this autopilot sends."""
+    path = REPO / "sitl_configs" / profile.autopilot.value.lower() / "riskland.toml"
+    return path if load_config(path).link.url == profile.companion_url else None
+
+
 @contextmanager
-def serving(flight: Flight, tmp: Path, name: str, **config: str) -> Iterator[tuple[subprocess.Popen, Path]]:
-    """`riskland serve` beside the autopilot, ready once the ground station sees its HEARTBEAT."""
-    log_dir = tmp / name
+def serving(flight: Flight, tmp: Path, name: str, shipped: Path | None = None, **config: str) -> Iterator[tuple[subprocess.Popen, Path]]:
+    """`riskland serve` beside the autopilot, ready once the ground station sees its HEARTBEAT:
+    with the `shipped` configuration file as it is (its relative log folder under tmp/name),
+    or with one written for the test."""
     output = tmp / f"{name}.out"
     before = flight.gcs.snapshot().companion_heartbeats
-    with riskland_serve(write_config(tmp / f"{name}.toml", flight.profile, log_dir, **config), output) as proc:
+    if shipped is not None:
+        cwd = tmp / name
+        cwd.mkdir(parents=True, exist_ok=True)
+        config_path, log_dir = shipped, cwd / load_config(shipped).log.dir
+    else:
+        cwd, log_dir = None, tmp / name
+        config_path = write_config(tmp / f"{name}.toml", flight.profile, log_dir, **config)
+    with riskland_serve(config_path, output, cwd) as proc:
         deadline = time.monotonic() + 60
         # Ready: the ground station sees its HEARTBEAT, and it has the vehicle's position.
         while flight.gcs.snapshot().companion_heartbeats <= before or not any(r["kind"] == "telemetry" for r in _records(log_dir)):
@@ -371,9 +387,11 @@ def static_truth(touchdown_ne: tuple[float, float]):
 
 def fly_nominal_landing(flight: Flight, tmp: Path) -> dict:
     """From a 40 m hover, the trigger from the ground station: riskland takes over within 1 s
-    and lands where the scene's labels say it is safe. Returns the landing record."""
+    and lands where the scene's labels say it is safe. Against SITL it runs with the shipped
+    sitl_configs/ file as it is. Returns the landing record."""
     flight.hover_at(40)
-    with serving(flight, tmp, "nominal") as (_, log_dir):
+    shipped = shipped_config(flight.profile)
+    with serving(flight, tmp, "nominal", shipped=shipped) as (_, log_dir):
         t = flight.gcs.trigger()
         seen = flight.gcs.wait("takeover", lambda s: mode_after(s, t, {flight.profile.offboard}) is not None, 5)
         takeover_s = mode_after(seen, t, {flight.profile.offboard}) - t
@@ -393,7 +411,7 @@ def fly_nominal_landing(flight: Flight, tmp: Path) -> dict:
     truth = static_truth(touchdown)
     assert truth.success, f"touchdown at {touchdown} is {truth.nearest_hazard_m} m from a hazard in the scene's labels"
     assert 0 < record["takeover_latency_s"] < TAKEOVER_LIMIT_S
-    measured = {**record, "takeover_s": takeover_s}
+    measured = {**record, "takeover_s": takeover_s, "config": str(shipped or "written for the test")}
     (tmp / "measured.json").write_text(json.dumps(measured, indent=1))  # what the README reports
     return measured
 
@@ -494,9 +512,6 @@ class FlightScenarios:
 
     def test_a_pilots_mode_change_during_the_descent_hands_back(self, flight: Flight, tmp_path: Path) -> None:
         fly_pilot_override(flight, tmp_path)
-
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 @contextmanager
