@@ -220,6 +220,10 @@ class ServiceConfig:
 @dataclass(frozen=True)
 class LogConfig:
     dir: str = param("riskland-logs", "Folder for the flight logs (JSON lines) and one landing-<UTC time>.json per emergency.")
+    rotate_mb: float = param(64.0, "Start a new flight log once the current one is this large, in STANDBY only (an emergency stays whole in one file); 0: never.", lo=0.0)
+    keep_mb: float = param(
+        1024.0, "Delete the oldest flight logs once they are this large together (landing records, pictures and videos stay); 0: keep them all.", lo=0.0
+    )
     video: bool = param(
         False,
         "Also write landing-<UTC time>.mp4 per emergency: each frame with its risk and the spots chosen, as riskland replay draws them. Costs CPU for the drawing and the H.264 encoder.",

@@ -29,7 +29,6 @@ import logging
 import signal
 import time
 from concurrent.futures import ThreadPoolExecutor
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +44,8 @@ from riskland.errors import RisklandError
 from riskland.geometry import CameraModel
 from riskland.perception.classes import load_risk_table, risk_lut
 from riskland.perception.segmenter import open_segmenter
-from riskland.recording import DecisionLog, plain
+from riskland.flight_logs import FlightLogs, unused_path, utc_stamp
+from riskland.recording import plain
 from riskland.sd_notify import Notifier
 from riskland.telemetry import Telemetry
 from riskland.trajectory_plot import plot_trajectory
@@ -71,18 +71,6 @@ _MESSAGE_RATES_HZ = {
 _MODE_RATE_HZ = 10.0
 
 
-def utc_stamp(wall: float) -> str:
-    return datetime.fromtimestamp(wall, timezone.utc).strftime("%Y%m%dT%H%M%S.%fZ")[:-4] + "Z"
-
-
-def _unused_path(folder: Path, stem: str, suffix: str) -> Path:
-    path, n = folder / f"{stem}{suffix}", 1
-    while path.exists():
-        n += 1
-        path = folder / f"{stem}-{n}{suffix}"
-    return path
-
-
 class Daemon:
     def __init__(self, config: Config, clock=time.monotonic, wall=time.time, notifier: Notifier | None = None) -> None:
         self.config = config
@@ -102,7 +90,7 @@ class Daemon:
         self.log_dir = Path(config.log.dir)
         try:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            self.flight_log = DecisionLog(_unused_path(self.log_dir, f"flight-{utc_stamp(wall())}", ".jsonl"))
+            self.logs = FlightLogs(self.log_dir, wall, config.log.rotate_mb, config.log.keep_mb)
         except OSError as err:
             raise RisklandError(f"log.dir: cannot write the flight log in {self.log_dir} ({err.strerror})") from None
         # The camera last: a real one starts its reader thread.
@@ -150,13 +138,14 @@ class Daemon:
                 connect.cancel()
                 return
             connect.result()
-            self._event("config", config=redacted(self.config), signed_commands=bool(self.config.triggers.signing_key))
+            self._event("config", header=True, config=redacted(self.config), signed_commands=bool(self.config.triggers.signing_key))
             camera: dict[str, object] = {"camera": self.config.camera.source}
             if isinstance(self.source, OpenCVSource):
                 camera.update(uri=self.config.camera.uri, first_frame_t=self.source.started_t)
             else:
                 camera.update(scene=self.source.scene.name, scene_t0=self.source.t0)  # the daemon's time at the scene's t = 0
-            self._event("ready", url=str(self.link.url), **camera)
+            self._event("ready", header=True, url=str(self.link.url), **camera)
+            self._prune_logs()
             status = self.tracker.status
             self.notifier.ready(f"STANDBY; {status.autopilot.value if status else 'autopilot'} on {self.link.url}")
             self._tasks = [
@@ -233,8 +222,7 @@ class Daemon:
         self._event("stopped", why=self._stop_reason)
         if isinstance(self.source, OpenCVSource):
             self.source.close()
-        self.flight_log.sync()
-        self.flight_log.close()
+        self.logs.close()
         self.link.close()
         self.notifier.close()
         self._inference.shutdown(wait=False, cancel_futures=True)
@@ -306,7 +294,7 @@ class Daemon:
         if failsafe is not None and self.lander.state is State.STANDBY:
             status = self.tracker.status
             self.episode = Episode(now, {"kind": failsafe.kind, "source": list(failsafe.source), "detail": failsafe.detail}, status.autopilot.value if status else "", telemetry)
-            self._landing_path = _unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json")
+            self._landing_path = unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json")
             if self.config.log.video:
                 self._video = LandingVideo(self._landing_path.with_suffix(".mp4"), self.camera_model, self.config.stabilizer.tau_m, self.config.service.perception_rate_hz)
             if self.lander.warm_frames:
@@ -419,7 +407,10 @@ class Daemon:
         last_status = self.clock()
         while True:
             await asyncio.sleep(1.0)
-            await asyncio.to_thread(self.flight_log.sync)
+            await asyncio.to_thread(self.logs.current.sync)
+            if self.lander.state is State.STANDBY and self.episode is None and self.logs.rotate_if_due() is not None:
+                log.info("flight log continues in %s (log.rotate_mb %g)", self.logs.current.path, self.config.log.rotate_mb)
+                self._prune_logs()
             now = self.clock()
             telemetry = self.tracker.latest()
             stale = telemetry is None or now - telemetry.t > 2.0
@@ -454,13 +445,19 @@ class Daemon:
     def _record(self, decision, telemetry: Telemetry | None, now: float, sent_t: float | None, frame_pose) -> None:
         in_emergency = self.episode is not None
         if in_emergency or decision.event is not None:
-            self.flight_log.write(decision, sent_t=sent_t, frame_pose=frame_pose)
+            self.logs.current.write(decision, sent_t=sent_t, frame_pose=frame_pose)
         if telemetry is not None and (in_emergency or now - self._last_telemetry_record >= 1.0):
-            self.flight_log.write_record({"kind": "telemetry", "t_now": now, **plain(telemetry)})
+            self.logs.current.write_record({"kind": "telemetry", "t_now": now, **plain(telemetry)})
             self._last_telemetry_record = now
 
-    def _event(self, what: str, **fields: object) -> None:
-        self.flight_log.write_record({"kind": "event", "t": self.clock(), "what": what, **fields})
+    def _event(self, what: str, header: bool = False, **fields: object) -> None:
+        """A record of the flight log; a `header` one also starts every later flight log."""
+        record = {"kind": "event", "t": self.clock(), "what": what, **fields}
+        (self.logs.write_header if header else self.logs.current.write_record)(record)
+
+    def _prune_logs(self) -> None:
+        for path in self.logs.prune():
+            log.info("deleted the old flight log %s (log.keep_mb %g)", path, self.config.log.keep_mb)
 
     def _finish_episode(self, final_state: str | None = None) -> None:
         episode, self.episode = self.episode, None
@@ -483,7 +480,7 @@ class Daemon:
         }
         if final_state is not None:  # the service stopped before the lander finished
             summary["final_state"], summary["reason"] = final_state, self._stop_reason or "stop"
-        path, self._landing_path = self._landing_path or _unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json"), None
+        path, self._landing_path = self._landing_path or unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json"), None
         video, self._video = self._video, None
         if video is not None:
             summary["video"] = {"path": str(video.path), "dropped_frames": video.dropped}
