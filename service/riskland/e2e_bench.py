@@ -26,7 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -97,29 +97,35 @@ def test_vehicle(autopilot: str, folder: Path) -> Iterator[tuple[str, str]]:
         vehicle.wait(timeout=10)
 
 
-async def until_ready(daemon: Daemon, run: asyncio.Task) -> None:
-    """Until the daemon could take the vehicle over; its own error if it stops first."""
-    deadline = time.monotonic() + _READY_TIMEOUT_S
-    while daemon.commander is None or daemon.tracker.takeover_refusal(daemon.clock(), daemon.config.triggers.min_altitude_m, 1.0):
+async def _until(run: asyncio.Task, done: Callable[[], object], timeout_s: float, stopped: str, late: str) -> object:
+    """Poll `done` until it gives something true, which is returned; the daemon's own error if
+    it stops first, or `late` after `timeout_s`."""
+    deadline = time.monotonic() + timeout_s
+    while not (result := done()):
         if run.done():
             run.result()
-            raise RisklandError("the daemon stopped before it was ready")
+            raise RisklandError(stopped)
         if time.monotonic() > deadline:
-            raise RisklandError(f"the daemon was not ready to take over the test vehicle within {_READY_TIMEOUT_S:g} s")
+            raise RisklandError(late)
         await asyncio.sleep(0.1)
+    return result
+
+
+async def until_ready(daemon: Daemon, run: asyncio.Task) -> None:
+    """Until the daemon could take the vehicle over."""
+
+    def ready() -> bool:
+        return daemon.commander is not None and daemon.tracker.takeover_refusal(daemon.clock(), daemon.config.triggers.min_altitude_m, 1.0) is None
+
+    late = f"the daemon was not ready to take over the test vehicle within {_READY_TIMEOUT_S:g} s"
+    await _until(run, ready, _READY_TIMEOUT_S, "the daemon stopped before it was ready", late)
 
 
 async def until_landed(run: asyncio.Task, log_dir: Path) -> dict:
     """Until the daemon writes its landing record; the record."""
-    deadline = time.monotonic() + _LANDING_TIMEOUT_S
-    while not (records := sorted(log_dir.glob("landing-*.json"))):
-        if run.done():
-            run.result()
-            raise RisklandError("the daemon stopped during the landing")
-        if time.monotonic() > deadline:
-            raise RisklandError(f"no landing record within {_LANDING_TIMEOUT_S:g} s of the trigger")
-        await asyncio.sleep(0.2)
-    return json.loads(records[-1].read_text())
+    late = f"no landing record within {_LANDING_TIMEOUT_S:g} s of the trigger"
+    records = await _until(run, lambda: sorted(log_dir.glob("landing-*.json")), _LANDING_TIMEOUT_S, "the daemon stopped during the landing", late)
+    return json.loads(records[-1].read_text())  # type: ignore[index]
 
 
 async def _session(config: Config, standby_s: float, gcs_url: str | None, bar: tqdm) -> dict[str, object]:
