@@ -4,6 +4,7 @@ ground risk raster. No images: the risk frame is the raster seen through the cam
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,14 +80,16 @@ class PointMass:
 def fly(
     config: Config,
     vehicle: PointMass,
-    risk_field: np.ndarray,
+    risk_field: np.ndarray | Callable[[PointMass], np.ndarray],
     grid: GroundGrid,
     *,
     rate_hz: float = 30.0,
     frame_every: int = 2,
     t_max_s: float = 120.0,
 ) -> list[LanderDecision]:
-    """Trigger the failsafe at t = 0 and fly until the lander stops or the vehicle lands."""
+    """Trigger the failsafe at t = 0 and fly until the lander stops or the vehicle lands. A
+    callable `risk_field` gives the ground as it is for the vehicle's state (a hazard that
+    appears during the descent)."""
     camera = CameraModel.from_config(config.camera)
     lander = Lander(config, camera)
     decisions: list[LanderDecision] = []
@@ -96,7 +99,8 @@ def fly(
         frame = None
         if i % frame_every == 0 and vehicle.altitude_m > 0.2:
             pose = vehicle.pose()
-            frame = RiskFrame(t, render_from_ground(risk_field, grid, camera, pose, border_value=4), pose)
+            ground = risk_field(vehicle) if callable(risk_field) else risk_field
+            frame = RiskFrame(t, render_from_ground(ground, grid, camera, pose, border_value=4), pose)
         decision = lander.step(LanderInput(t, vehicle.telemetry(t), frame, failsafe=(i == 0)))
         decisions.append(decision)
         vehicle.command(decision.command)

@@ -55,3 +55,33 @@ def test_with_nothing_safe_in_reach_it_still_lands_on_the_least_bad_spot() -> No
     assert Event.SEARCH_TIMEOUT in [d.event for d in decisions]
     assert decisions[-1].state is State.LANDED
     assert _touchdown_error_m(vehicle) < 2.5  # on the level-3 patch, not the level-4 ground
+
+
+class Traced(PointMass):
+    """A point mass that remembers its altitude at every step."""
+
+    def __init__(self, *args: float) -> None:
+        super().__init__(*args)
+        self.altitudes: list[float] = []
+
+    def step(self, setpoint, dt: float) -> None:  # type: ignore[no-untyped-def]
+        self.altitudes.append(self.altitude_m)
+        super().step(setpoint, dt)
+
+
+def test_when_the_spot_is_lost_low_down_the_descent_stops_where_the_vehicle_is() -> None:
+    """A person walks onto the spot when the vehicle is 6 m up: the spot is lost, and the
+    vehicle must not go on sinking towards them on the altitude target's lead."""
+    import cv2
+
+    occupied = FIELD.copy()
+    col, row = np.rint(GRID.to_cell(np.array(BEST_SPOT))).astype(int)
+    cv2.circle(occupied, (int(col), int(row)), int(1.0 / GRID.resolution_m), 4, -1)
+    vehicle = Traced(0.0, 0.0, 20.0)
+    decisions = fly(Config(), vehicle, lambda v: occupied if v.altitude_m < 6.0 else FIELD, GRID, t_max_s=40.0)
+    lost = next(i for i, d in enumerate(decisions) if d.event is Event.SPOT_LOST)
+    at_loss = vehicle.altitudes[lost]
+    assert 4.0 < at_loss < 6.0
+    after = vehicle.altitudes[lost : lost + 90]  # the next 3 s
+    assert min(after) > at_loss - 0.6, (at_loss, min(after))
+    assert _touchdown_error_m(vehicle) > 1.0 or not vehicle.landed  # not on the person

@@ -71,8 +71,9 @@ def test_descent_law_lowers_the_target_only_while_consistent() -> None:
     law = DescentLaw(rate_m_s=1.0, max_lead_m=2.0)
     law.reset(30.0, 0.0)
     assert law.update(True, 30.0, 0.5) == pytest.approx(29.5)
-    assert law.update(False, 29.8, 1.5) == pytest.approx(29.5)  # held
-    assert law.update(True, 29.6, 2.0) == pytest.approx(29.0)
+    assert law.update(False, 29.8, 1.5) == pytest.approx(29.8)  # held where the vehicle is
+    assert law.update(True, 29.6, 2.0) == pytest.approx(29.3)
+    assert law.update(False, 29.0, 2.5) == pytest.approx(29.3)  # below the target: it stays
 
 
 def test_descent_law_never_runs_far_below_the_vehicle_nor_raises_the_target() -> None:

@@ -128,7 +128,9 @@ class AltitudeController:
 
 
 class DescentLaw:
-    """z_d ← z_d − Δz while consistent, never more than `max_lead_m` below the vehicle."""
+    """z_d ← z_d − Δz while consistent, never more than `max_lead_m` below the vehicle; and
+    pulled up to the vehicle the moment it is not, so a lost spot stops the descent where the
+    vehicle is instead of letting it sink on the lead (up to `max_lead_m`) towards the spot."""
 
     def __init__(self, rate_m_s: float, max_lead_m: float) -> None:
         self.rate_m_s = rate_m_s
@@ -147,6 +149,8 @@ class DescentLaw:
             # The lead limit only ever slows the drop; it never raises the target.
             floor = min(self.target_m, altitude_m - self.max_lead_m)
             self.target_m = max(self.target_m - self.rate_m_s * dt, floor)
+        else:
+            self.target_m = max(self.target_m, altitude_m)
         return self.target_m
 
     def raise_by(self, step_m: float, ceiling_m: float) -> float:
