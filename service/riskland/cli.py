@@ -278,6 +278,27 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_trials(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from riskland.evaluation.trials import parse_configs, run_study
+
+    config = load_config(args.config)
+    configs = parse_configs(args.configs)
+    perception = dataclasses.replace(
+        config.perception,
+        **({"segmenter": "oracle"} if args.oracle else {}),
+        **({"model": args.model, "segmenter": "network"} if args.model else {}),
+    )
+    config = dataclasses.replace(config, perception=perception)
+    command = "riskland trials " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["trials"] else "riskland trials"
+    paths = run_study(args.scenes, configs, args.trials, args.seed, args.truth, config, args.jobs, Path(args.out), command, progress=sys.stderr.isatty())
+    print((Path(args.out) / "table.md").read_text(), end="")
+    for path in paths.values():
+        print(f"wrote {path}")
+    return 0
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
     from riskland.replay import replay
 
@@ -462,6 +483,22 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--config", help="TOML configuration: [link], [camera], [triggers], [log] and the method's sections (default: built-in defaults)")
     serve.add_argument("--verbose", action="store_true", help="debug-level log lines")
     serve.set_defaults(func=_cmd_serve)
+
+    from riskland.evaluation.trials import TRUTHS, default_jobs
+
+    trials = sub.add_parser("trials", help="the paper's landing benchmark: SU/SC/DU/DC over scenes, judged by a metric camera")
+    trials.add_argument("scenes", nargs="+", metavar="SCENE", help="scene manifests or folders, or builtin[:SEED] (the synthetic block)")
+    trials.add_argument("--configs", default="SU,SC,DU,DC", help="configurations to fly (default SU,SC,DU,DC)")
+    trials.add_argument("--trials", type=int, default=100, help="random starts per scene, shared by its configurations (default 100)")
+    trials.add_argument("--seed", type=int, default=0, help="seed of the starts and the flights (default 0)")
+    trials.add_argument("--truth", choices=TRUTHS, default="metric-camera", help="the reference: C_M's segmented view (Table 1) or the scene's labels (Table 2)")
+    which = trials.add_mutually_exclusive_group()
+    which.add_argument("--oracle", action="store_true", help="segment with the scene's labels (the upper bound)")
+    which.add_argument("--model", help="segment with this network file (default: the shipped one)")
+    trials.add_argument("--jobs", type=int, default=default_jobs(), help=f"trials flown at once, one process each (default: the cores, {default_jobs()})")
+    trials.add_argument("--out", default="riskland-trials", help="output folder (default ./riskland-trials)")
+    trials.add_argument("--config", help="TOML configuration (default: built-in defaults)")
+    trials.set_defaults(func=_cmd_trials)
 
     rep = sub.add_parser("replay", help="draw each emergency of a flight log as an annotated video, as the live run saw it")
     rep.add_argument("log", help="a flight-<UTC time>.jsonl of riskland serve")

@@ -1,0 +1,246 @@
+"""`riskland trials`: the paper's benchmark. Seeded random starts over each scene, flown in four
+configurations, each landing judged by the metric camera (`evaluation/metrics.py`):
+- SU: static scene, uncontrolled (the baseline: a uniformly random spot in view);
+- SC: static scene, controlled (the method);
+- DU and DC: the same over the dynamic scene (agents moving, a video playing).
+
+Starts are drawn as VIVA-SAFELAND draws them: altitude uniform in 20–60 m, capped by what the
+scene can show, and position uniform with the whole view (at any heading) inside the scene.
+Each trial's flight seed comes from its place in the study, so the same `--seed` gives the same
+numbers whichever executor runs them.
+
+The reference (`--truth`) is `metric-camera`, C_M's risk from the same segmenter (Table 1), or
+`labels`, the scene's labels with the agents where they are at the time (Table 2).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from riskland.config import Config
+from riskland.control.lander import State
+from riskland.emulation.loop import FlightStep, fly_landing
+from riskland.emulation.scene import Scene, load_scene
+from riskland.emulation.scene_camera import SceneCamera
+from riskland.emulation.synthetic import generate_scene
+from riskland.errors import RisklandError
+from riskland.evaluation.metrics import METRIC_ALTITUDE_M, high_risk, high_risk_iou, metric_pose, touchdown_metrics, view_in_metric_camera
+from riskland.geometry import CameraModel, Pose
+from riskland.perception.classes import load_risk_table, risk_lut
+from riskland.perception.segmenter import open_segmenter
+
+CONFIGS = {"SU": (False, False), "SC": (False, True), "DU": (True, False), "DC": (True, True)}
+"""name: (dynamic, controlled)"""
+TRUTHS = ("metric-camera", "labels")
+ALTITUDE_M = (20.0, 60.0)
+IOU_EVERY = 3
+"""IoU is sampled on every third frame of the descent below 30 m: C_M's view costs a render and
+a segmentation of its own."""
+
+
+@dataclass(frozen=True)
+class Trial:
+    scene: str  # as given on the command line: a manifest, a folder, or builtin[:SEED]
+    config: str  # SU, SC, DU, DC
+    index: int
+    flight_seed: int
+    start: tuple[float, float, float, float]  # north, east, altitude, yaw
+
+
+def open_trial_scene(name: str) -> Scene:
+    """`builtin` or `builtin:SEED` (the synthetic block), or a scene manifest or folder."""
+    if name == "builtin" or name.startswith("builtin:"):
+        seed = name.partition(":")[2] or "0"
+        if not seed.isdigit():
+            raise RisklandError(f"scene {name!r}: builtin:SEED needs a whole number, got {seed!r}")
+        return generate_scene(int(seed))
+    return load_scene(Path(name))
+
+
+def parse_configs(text: str) -> list[str]:
+    names = [c.strip().upper() for c in text.split(",") if c.strip()]
+    bad = [c for c in names if c not in CONFIGS]
+    if bad or not names:
+        raise RisklandError(f"--configs: {', '.join(bad) or 'nothing'} is not a configuration; choose from {','.join(CONFIGS)}")
+    return list(dict.fromkeys(names))
+
+
+def altitude_range(scene: Scene, camera: CameraModel) -> tuple[float, float]:
+    """20–60 m, capped so a view at any heading fits the scene."""
+    half = min(scene.extent_m) / 2
+    # The view's half-diagonal on the ground per metre of altitude.
+    reach = math.tan(math.radians(camera.hfov_deg) / 2) * math.hypot(1.0, camera.height_px / camera.width_px)
+    top = min(ALTITUDE_M[1], 0.95 * half / reach)
+    if top < ALTITUDE_M[0]:
+        raise RisklandError(f"scene {scene.name!r} is {min(scene.extent_m):.0f} m across: too small to show a view from {ALTITUDE_M[0]:g} m")
+    return ALTITUDE_M[0], top
+
+
+def draw_starts(scene: Scene, camera: CameraModel, count: int, rng: np.random.Generator) -> list[tuple[float, float, float, float]]:
+    low, high = altitude_range(scene, camera)
+    reach = math.tan(math.radians(camera.hfov_deg) / 2) * math.hypot(1.0, camera.height_px / camera.width_px)
+    half_ns, half_ew = (e / 2 for e in scene.extent_m)
+    starts = []
+    for _ in range(count):
+        altitude = rng.uniform(low, high)
+        r = altitude * reach
+        starts.append((rng.uniform(-half_ns + r, half_ns - r), rng.uniform(-half_ew + r, half_ew - r), altitude, rng.uniform(-math.pi, math.pi)))
+    return starts
+
+
+def plan(scenes: list[str], configs: list[str], trials: int, seed: int, camera: CameraModel) -> list[Trial]:
+    """Every trial of the study, in order. A scene's configurations share its starts, as the
+    paper compares them."""
+    out = []
+    for s, name in enumerate(scenes):
+        starts = draw_starts(open_trial_scene(name), camera, trials, np.random.default_rng([seed, s]))
+        for c, config in enumerate(configs):
+            for i, start in enumerate(starts):
+                out.append(Trial(name, config, i, int(np.random.default_rng([seed, s, c, i]).integers(2**31)), start))
+    return out
+
+
+class _Judge:
+    """One process's scenes, segmenter and reference; each trial's row."""
+
+    def __init__(self, config: Config, truth: str) -> None:
+        self.config, self.truth = config, truth
+        self.camera = CameraModel.from_config(config.camera)
+        self.segmenter = open_segmenter(config.perception)
+        self.lut = risk_lut(load_risk_table(config.perception.risk_table or None))
+        self._scenes: dict[tuple[str, bool], Scene] = {}
+
+    def scene(self, name: str, dynamic: bool) -> Scene:
+        key = (name, dynamic)
+        if key not in self._scenes:
+            scene = open_trial_scene(name)
+            self._scenes[key] = scene if dynamic else scene.static()
+        return self._scenes[key]
+
+    def reference(self, camera: SceneCamera, pose: Pose, t: float) -> np.ndarray:
+        """C_M's high-risk mask above `pose` at time t."""
+        view = camera.render(metric_pose(pose), t)
+        if self.truth == "labels":
+            return high_risk(cv2.LUT(view.labels, self.lut), self.config.risk.high_level)
+        return high_risk(self.segmenter.risk(view), self.config.risk.high_level)
+
+    def run(self, trial: Trial) -> dict[str, object]:
+        dynamic, controlled = CONFIGS[trial.config]
+        scene = self.scene(trial.scene, dynamic)
+        camera = SceneCamera(scene, self.camera)
+        high = self.config.risk.high_level
+        ious: list[float] = []
+        frames = 0
+
+        def observe(step: FlightStep) -> None:
+            nonlocal frames
+            if step.risk is None or step.pose.altitude_m >= METRIC_ALTITUDE_M or step.decision.state is not State.DESCEND:
+                return
+            frames += 1
+            if frames % IOU_EVERY:
+                return
+            seen, covered = view_in_metric_camera(high_risk(step.risk, high), self.camera, step.pose, metric_pose(step.pose))
+            iou = high_risk_iou(seen, self.reference(camera, step.pose, step.t), covered)
+            if iou is not None:
+                ious.append(iou)
+
+        north, east, altitude, yaw = trial.start
+        result = fly_landing(scene, Pose.at(north, east, altitude, yaw), self.config, self.segmenter, controlled=controlled, seed=trial.flight_seed, observer=observe)
+        row: dict[str, object] = {
+            "scene": scene.name, "config": trial.config, "trial": trial.index, "flight_seed": trial.flight_seed,
+            "start_north_m": round(north, 2), "start_east_m": round(east, 2), "start_altitude_m": round(altitude, 2),
+            "landed": result.landed, "final_state": result.final_state,
+        }  # fmt: skip
+        touchdown = None
+        if result.landed and result.touchdown_ne is not None:
+            touchdown = touchdown_metrics(self.reference(camera, Pose.at(*result.touchdown_ne, 0.1, yaw), result.time_s or 0.0), self.camera.gsd_m(METRIC_ALTITUDE_M))
+        row.update(
+            touchdown_north_m=round(result.touchdown_ne[0], 2) if result.touchdown_ne else None,
+            touchdown_east_m=round(result.touchdown_ne[1], 2) if result.touchdown_ne else None,
+            success=bool(touchdown and touchdown.success),  # not landing is no success
+            risk_pct=round(touchdown.risk_pct, 2) if touchdown else None,
+            proximity_m=round(touchdown.proximity_m, 2) if touchdown else None,
+            proximity_capped=touchdown.proximity_capped if touchdown else None,
+            w1=touchdown.w1 if touchdown else None,
+            w2=touchdown.w2 if touchdown else None,
+            iou=round(float(np.mean(ious)), 3) if ious else None,
+            time_s=round(result.time_s, 2) if result.time_s is not None else None,
+            wall_s=round(result.wall_s, 2),
+        )
+        return row
+
+
+_JUDGE: _Judge | None = None
+
+
+def _start_worker(config: Config, truth: str) -> None:
+    global _JUDGE
+    cv2.setNumThreads(1)  # one trial per core: no oversubscription
+    _JUDGE = _Judge(config, truth)
+
+
+def _run_in_worker(trial: Trial) -> dict[str, object]:
+    assert _JUDGE is not None
+    return _JUDGE.run(trial)
+
+
+def run_trials(trials: list[Trial], config: Config, truth: str, jobs: int) -> Iterator[dict[str, object]]:
+    """The rows, in the order of `trials`, from `jobs` processes (1: this one)."""
+    if jobs <= 1:
+        judge = _Judge(config, truth)
+        yield from map(judge.run, trials)
+        return
+    single = replace(config, perception=replace(config.perception, threads=1))
+    # Spawned, not forked: a fork inherits OpenCV's and onnxruntime's thread pools mid-use, and
+    # the children hang on their locks.
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_start_worker, initargs=(single, truth)) as pool:
+        yield from pool.map(_run_in_worker, trials)
+
+
+def default_jobs() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def run_study(
+    scenes: list[str], configs: list[str], trials: int, seed: int, truth: str, config: Config, jobs: int, out_dir: Path, command: str, progress: bool = True
+) -> dict[str, Path]:
+    """Check everything, fly every trial, and write the four outputs; their paths."""
+    from tqdm import tqdm
+
+    from riskland.evaluation.report import summarize, write_report
+
+    if trials < 1:
+        raise RisklandError(f"--trials: at least 1, got {trials}")
+    if jobs < 1:
+        raise RisklandError(f"--jobs: at least 1, got {jobs}")
+    if truth not in TRUTHS:
+        raise RisklandError(f"--truth: one of {', '.join(TRUTHS)}, got {truth!r}")
+    opened = {}
+    for name in scenes:  # every scene opens, with what the truth needs, before any trial flies
+        scene = open_trial_scene(name)
+        if scene.labels is None and (truth == "labels" or config.perception.segmenter == "oracle"):
+            raise RisklandError(f"scene {name!r} has no labels: --truth labels and --oracle need them (use the network and --truth metric-camera)")
+        opened[scene.name] = scene
+    camera = CameraModel.from_config(config.camera)
+    study = plan(scenes, configs, trials, seed, camera)
+    rows: list[dict[str, object]] = []
+    wins: dict[str, list[int]] = {c: [0, 0] for c in configs}
+    with tqdm(total=len(study), desc="trials", unit="landing", disable=not progress) as bar:
+        for row in run_trials(study, config, truth, jobs):
+            rows.append(row)
+            tally = wins[str(row["config"])]
+            tally[0] += bool(row["success"])
+            tally[1] += 1
+            bar.set_postfix_str("  ".join(f"{c} {100 * w / n:.0f}%" for c, (w, n) in wins.items() if n))
+            bar.update()
+    return write_report(rows, summarize(rows), truth, opened, out_dir, command)

@@ -1,0 +1,92 @@
+"""`riskland trials`: a small study end to end (synthetic scene, labels as the truth, the
+oracle), its outputs, its determinism across executors, and clear errors before any trial."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from riskland.config import Config
+from riskland.errors import RisklandError
+from riskland.evaluation.report import wilson_interval
+from riskland.evaluation.trials import altitude_range, draw_starts, open_trial_scene, parse_configs, run_study
+from riskland.geometry import CameraModel
+
+TRIALS = 8
+
+
+def trials(out: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "riskland.cli", "trials", "builtin", "--configs", "SU,SC", "--trials", str(TRIALS), "--truth", "labels", "--oracle", "--out", str(out), *extra],
+        capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+
+
+def test_a_small_study_writes_its_four_outputs_and_the_method_beats_the_baseline(tmp_path: Path) -> None:
+    out = trials(tmp_path / "two", "--jobs", "2")
+    assert out.returncode == 0, out.stderr[-3000:]
+    for name in ("results.csv", "summary.json", "table.md", "report.html"):
+        assert f"wrote {tmp_path / 'two' / name}" in out.stdout
+    rows = list(csv.DictReader((tmp_path / "two" / "results.csv").open()))
+    assert len(rows) == 2 * TRIALS and {r["config"] for r in rows} == {"SU", "SC"}
+    summary = json.loads((tmp_path / "two" / "summary.json").read_text())
+    assert summary["truth"] == "labels"
+    scene = summary["scenes"]["synthetic-0"]
+    assert scene["SC"]["success_pct"] > scene["SU"]["success_pct"]
+    assert scene["SC"]["iou"] is not None and scene["SU"]["iou"] is None  # the baseline does not look
+    low, high = scene["SC"]["success_ci95_pct"]
+    assert low <= scene["SC"]["success_pct"] <= high
+    table = (tmp_path / "two" / "table.md").read_text()
+    assert "| synthetic-0 | SC |" in table and "**" in table
+    page = (tmp_path / "two" / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 2 and "http" not in page  # self-contained
+    # The same seed gives the same numbers in one process as in two.
+    one = trials(tmp_path / "one", "--jobs", "1")
+    assert one.returncode == 0, one.stderr[-3000:]
+    strip = lambda path: [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(path.open())]  # noqa: E731
+    assert strip(tmp_path / "one" / "results.csv") == strip(tmp_path / "two" / "results.csv")
+
+
+def test_a_bad_configuration_name_is_an_error_before_anything_flies(tmp_path: Path) -> None:
+    out = trials(tmp_path / "bad", "--configs", "SC,XX")
+    assert out.returncode != 0 and "--configs: XX is not a configuration" in out.stderr
+    assert not (tmp_path / "bad").exists()
+
+
+def test_a_bad_scene_is_an_error_before_anything_flies(tmp_path: Path) -> None:
+    with pytest.raises(RisklandError, match="nowhere"):
+        run_study(["builtin", str(tmp_path / "nowhere.toml")], ["SC"], 2, 0, "labels", Config(), 1, tmp_path / "out", "test")
+    assert not (tmp_path / "out").exists()
+
+
+def test_configurations_parse_case_blind_once_each() -> None:
+    assert parse_configs("sc, DC,SC") == ["SC", "DC"]
+    with pytest.raises(RisklandError):
+        parse_configs("")
+
+
+def test_starts_keep_the_whole_view_inside_the_scene() -> None:
+    import math
+
+    import numpy as np
+
+    scene, camera = open_trial_scene("builtin"), CameraModel()
+    low, high = altitude_range(scene, camera)
+    assert low == 20.0 and 20.0 < high <= 60.0
+    half = min(scene.extent_m) / 2
+    for north, east, altitude, yaw in draw_starts(scene, camera, 200, np.random.default_rng(1)):
+        assert low <= altitude <= high
+        from riskland.geometry import Pose
+
+        corners = camera.footprint(Pose.at(north, east, altitude, yaw))
+        assert np.abs(corners).max() <= half + 1e-6, (north, east, altitude, math.degrees(yaw))
+
+
+def test_the_wilson_interval_is_the_textbook_one() -> None:
+    assert wilson_interval(9, 10) == (59.6, 98.2)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 100.0
