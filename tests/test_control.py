@@ -76,6 +76,13 @@ def test_descent_law_lowers_the_target_only_while_consistent() -> None:
     assert law.update(False, 29.0, 2.5) == pytest.approx(29.3)  # below the target: it stays
 
 
+def test_a_lost_spot_keeps_the_target_within_the_hold_lead_of_the_vehicle() -> None:
+    law = DescentLaw(rate_m_s=10.0, max_lead_m=3.0, hold_lead_m=0.5)
+    law.reset(30.0, 0.0)
+    assert law.update(True, 30.0, 1.0) == pytest.approx(27.0)  # 3 m lead while consistent
+    assert law.update(False, 29.5, 1.1) == pytest.approx(29.0)  # lost: 0.5 m below, not 2.5
+
+
 def test_descent_law_never_runs_far_below_the_vehicle_nor_raises_the_target() -> None:
     law = DescentLaw(rate_m_s=10.0, max_lead_m=2.0)
     law.reset(30.0, 0.0)

@@ -139,6 +139,11 @@ class ControlConfig:
 class DescentConfig:
     rate_m_s: float = param(2.0, "Δz per second: how fast the altitude target drops while consistent.", lo=0.0, lo_open=True)
     max_lead_m: float = param(3.0, "The altitude target never runs further than this below the vehicle; it must exceed 1.2·rate_m_s/altitude_kp or it caps the descent rate.", lo=0.0, lo_open=True)
+    hold_lead_m: float = param(
+        0.5,
+        "While the spot is not consistent, the altitude target stays at most this far below the vehicle, so a lost spot stops the descent near where it was; 0 holds exactly there, which stalls the descent when gusts make consistency flicker.",
+        lo=0.0,
+    )
 
 
 @dataclass(frozen=True)

@@ -163,7 +163,7 @@ class Lander:
         self.pipeline = RiskPipeline(config, camera, timer)
         self.horizontal = HorizontalController(config.control)
         self.altitude = AltitudeController(config.control)
-        self.descent = DescentLaw(config.descent.rate_m_s, config.descent.max_lead_m)
+        self.descent = DescentLaw(config.descent.rate_m_s, config.descent.max_lead_m, config.descent.hold_lead_m)
         self._timer = timer
         self.state = State.STANDBY
         self.reason = ""

@@ -129,12 +129,14 @@ class AltitudeController:
 
 class DescentLaw:
     """z_d ← z_d − Δz while consistent, never more than `max_lead_m` below the vehicle; and
-    pulled up to the vehicle the moment it is not, so a lost spot stops the descent where the
-    vehicle is instead of letting it sink on the lead (up to `max_lead_m`) towards the spot."""
+    pulled up to within `hold_lead_m` of it the moment it is not, so a lost spot stops the
+    descent near where the vehicle is, instead of letting it sink on the whole lead towards the
+    spot it no longer trusts."""
 
-    def __init__(self, rate_m_s: float, max_lead_m: float) -> None:
+    def __init__(self, rate_m_s: float, max_lead_m: float, hold_lead_m: float = 0.0) -> None:
         self.rate_m_s = rate_m_s
         self.max_lead_m = max_lead_m
+        self.hold_lead_m = hold_lead_m
         self.target_m = 0.0
         self._last_t: float | None = None
 
@@ -150,7 +152,7 @@ class DescentLaw:
             floor = min(self.target_m, altitude_m - self.max_lead_m)
             self.target_m = max(self.target_m - self.rate_m_s * dt, floor)
         else:
-            self.target_m = max(self.target_m, altitude_m)
+            self.target_m = max(self.target_m, altitude_m - self.hold_lead_m)
         return self.target_m
 
     def raise_by(self, step_m: float, ceiling_m: float) -> float:

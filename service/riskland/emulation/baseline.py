@@ -20,7 +20,7 @@ class UncontrolledLander:
         self.rng = rng
         self.horizontal = HorizontalController(config.control)
         self.altitude = AltitudeController(config.control)
-        self.descent = DescentLaw(config.descent.rate_m_s, config.descent.max_lead_m)
+        self.descent = DescentLaw(config.descent.rate_m_s, config.descent.max_lead_m, config.descent.hold_lead_m)
         self.state = State.STANDBY
         self.target_ne = np.zeros(2)
         self._yaw = 0.0
