@@ -22,6 +22,7 @@ def test_bench_json_reports_every_stage(capsys: pytest.CaptureFixture[str]) -> N
     assert set(report["segmentation"]["network_ms_per_frame_by_batch"]) == {"1", "4", "8"}
     emulation = report["emulation"]
     assert emulation["landings"] == 1 and emulation["wall_s_per_landing"] > 0
+    assert emulation["landings_per_min"] == pytest.approx(60 / emulation["wall_s_per_landing"], rel=0.05)
     assert emulation["camera_frames_per_s"] > 0 and emulation["real_time_factor"] > 0
     for stage in STAGES:
         assert 0 < report[stage]["median_ms"] <= report[stage]["p95_ms"]

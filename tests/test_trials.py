@@ -90,3 +90,19 @@ def test_starts_keep_the_whole_view_inside_the_scene() -> None:
 def test_the_wilson_interval_is_the_textbook_one() -> None:
     assert wilson_interval(9, 10) == (59.6, 98.2)
     assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 100.0
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.skipif(not (ROOT.parent / "shared" / "data" / "stanford_drone").is_dir(), reason="../shared/data/stanford_drone is not beside this checkout")
+def test_the_stanford_manifests_load_their_frames_and_tracks_at_their_scale() -> None:
+    manifests = sorted((ROOT / "scenes" / "stanford").glob("*.toml"))
+    assert {p.stem for p in manifests} >= {"deathCircle_video2", "gates_video6", "hyang_video8", "quad_video0", "quad_video1", "quad_video2"}
+    for path in manifests:
+        scene = open_trial_scene(str(path))
+        assert scene.name == path.stem and scene.dynamic and len(scene.agents) > 1000
+        assert 0.03 < scene.metres_per_pixel < 0.05
+        low, high = altitude_range(scene, CameraModel())  # each can show a view from 20 m
+        assert low == 20.0 < high
+        assert len(scene.agents_at(10.0).boxes) != 0 or len(scene.agents_at(0.0).boxes) != 0

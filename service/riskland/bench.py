@@ -92,6 +92,7 @@ def run_emulation_bench(config: Config, landings: int, seed: int = 0, progress: 
     return {
         "landings": landings,
         "wall_s_per_landing": round(wall / landings, 3),
+        "landings_per_min": round(60 * landings / wall, 1),
         "emulated_s_per_landing": round(sum(r.time_s or 0.0 for r in results) / landings, 2),
         "real_time_factor": round(sum(r.time_s or 0.0 for r in results) / wall, 2),
         "control_steps_per_s": round(sum(r.steps for r in results) / wall, 1),
@@ -191,7 +192,7 @@ def format_report(report: dict[str, object]) -> str:
         lines += [
             "",
             f"emulated landings (synthetic scene, oracle segmenter): {e['landings']}",  # type: ignore[index]
-            f"  wall time per landing  {e['wall_s_per_landing']:.2f} s for {e['emulated_s_per_landing']:.1f} s of flight ({e['real_time_factor']:.1f}× real time)",  # type: ignore[index]
+            f"  wall time per landing  {e['wall_s_per_landing']:.2f} s for {e['emulated_s_per_landing']:.1f} s of flight ({e['real_time_factor']:.1f}× real time; {e['landings_per_min']:.1f} landings/min)",  # type: ignore[index]
             f"  camera frames per s    {e['camera_frames_per_s']:.0f}   control steps per s {e['control_steps_per_s']:.0f}",  # type: ignore[index]
         ]
     return "\n".join(lines)
