@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from riskland import __version__
-from riskland.config import defaults_toml, load_config
+from riskland.config import Config, PerceptionConfig, defaults_toml, load_config
 from riskland.control.lander import mermaid_diagram
 from riskland.errors import RisklandError
 from riskland.perception.tiling import TRAINED_GSD_M
@@ -39,6 +39,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _chosen_perception(config: Config, oracle: bool, model: str | None) -> PerceptionConfig:
+    """The configured perception, with --oracle or --model applied."""
+    return dataclasses.replace(
+        config.perception,
+        **({"segmenter": "oracle"} if oracle else {}),
+        **({"model": model, "segmenter": "network"} if model else {}),
+    )
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -49,11 +58,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from riskland.perception.segmenter import open_segmenter
 
     config = load_config(args.config)
-    perception = dataclasses.replace(
-        config.perception,
-        **({"segmenter": "oracle"} if args.oracle else {}),
-        **({"model": args.model, "segmenter": "network"} if args.model else {}),
-    )
+    perception = _chosen_perception(config, args.oracle, args.model)
     scene = load_scene(args.scene) if args.scene else generate_scene(args.seed)
     if scene.labels is None and perception.segmenter == "oracle":
         raise RisklandError(f"scene {scene.name!r} has no labels for the oracle to read: give it a labels image, or use the network")
@@ -285,12 +290,7 @@ def _cmd_trials(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     configs = parse_configs(args.configs)
-    perception = dataclasses.replace(
-        config.perception,
-        **({"segmenter": "oracle"} if args.oracle else {}),
-        **({"model": args.model, "segmenter": "network"} if args.model else {}),
-    )
-    config = dataclasses.replace(config, perception=perception)
+    config = dataclasses.replace(config, perception=_chosen_perception(config, args.oracle, args.model))
     command = "riskland trials " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["trials"] else "riskland trials"
     paths = run_study(args.scenes, configs, args.trials, args.seed, args.truth, config, args.jobs, Path(args.out), command, progress=sys.stderr.isatty())
     print((Path(args.out) / "table.md").read_text(), end="")
@@ -484,7 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--verbose", action="store_true", help="debug-level log lines")
     serve.set_defaults(func=_cmd_serve)
 
-    from riskland.evaluation.trials import TRUTHS, default_jobs
+    from riskland.evaluation import TRUTHS, default_jobs
 
     trials = sub.add_parser("trials", help="the paper's landing benchmark: SU/SC/DU/DC over scenes, judged by a metric camera")
     trials.add_argument("scenes", nargs="+", metavar="SCENE", help="scene manifests or folders, or builtin[:SEED] (the synthetic block)")

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import multiprocessing
-import os
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
@@ -33,6 +32,7 @@ from riskland.emulation.scene import Scene, load_scene
 from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.synthetic import generate_scene
 from riskland.errors import RisklandError
+from riskland.evaluation import TRUTHS
 from riskland.evaluation.metrics import METRIC_ALTITUDE_M, high_risk, high_risk_iou, metric_pose, touchdown_metrics, view_in_metric_camera
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import load_risk_table, risk_lut
@@ -40,7 +40,6 @@ from riskland.perception.segmenter import open_segmenter
 
 CONFIGS = {"SU": (False, False), "SC": (False, True), "DU": (True, False), "DC": (True, True)}
 """name: (dynamic, controlled)"""
-TRUTHS = ("metric-camera", "labels")
 ALTITUDE_M = (20.0, 60.0)
 IOU_EVERY = 3
 """IoU is sampled on every third frame of the descent below 30 m: C_M's view costs a render and
@@ -205,10 +204,6 @@ def run_trials(trials: list[Trial], config: Config, truth: str, jobs: int) -> It
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_start_worker, initargs=(single, truth)) as pool:
         yield from pool.map(_run_in_worker, trials)
-
-
-def default_jobs() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def run_study(
