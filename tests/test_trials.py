@@ -34,6 +34,10 @@ def test_a_small_study_writes_its_four_outputs_and_the_method_beats_the_baseline
         assert f"wrote {tmp_path / 'two' / name}" in out.stdout
     rows = list(csv.DictReader((tmp_path / "two" / "results.csv").open()))
     assert len(rows) == 2 * TRIALS and {r["config"] for r in rows} == {"SU", "SC"}
+    for r in rows:  # where the time went adds up to no more than the landing
+        parts = float(r["search_s"]) + float(r["descend_s"]) + float(r["touchdown_s"])
+        assert int(r["search_timeouts"]) >= 0 and parts <= float(r["time_s"]) + 0.1
+    assert all(float(r["descend_s"]) > 0 for r in rows if r["config"] == "SC")
     summary = json.loads((tmp_path / "two" / "summary.json").read_text())
     assert summary["truth"] == "labels"
     scene = summary["scenes"]["synthetic-0"]

@@ -67,6 +67,9 @@ def summarize(rows: list[dict]) -> dict[str, dict[str, dict[str, object]]]:
                 "iou": _mean([r["iou"] for r in group]),
                 "time_s": _mean([r["time_s"] for r in landed]),
                 "worst_time_s": max((r["time_s"] for r in landed if r["time_s"] is not None), default=None),
+                "search_s": _mean([r["search_s"] for r in landed]),
+                "descend_s": _mean([r["descend_s"] for r in landed]),
+                "search_timeout_pct": _mean([100.0 * (r["search_timeouts"] > 0) for r in group]),
                 "wall_s": round(sum(r["wall_s"] for r in group), 1),
             }
     return out

@@ -26,8 +26,8 @@ import cv2
 import numpy as np
 
 from riskland.config import Config
-from riskland.control.lander import State
-from riskland.emulation.loop import FlightStep, fly_landing
+from riskland.control.lander import Event, State
+from riskland.emulation.loop import FlightConfig, FlightStep, fly_landing
 from riskland.emulation.scene import Scene, load_scene
 from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.synthetic import generate_scene
@@ -173,6 +173,9 @@ class _Judge:
             w2=touchdown.w2 if touchdown else None,
             iou=round(float(np.mean(ious)), 3) if ious else None,
             time_s=round(result.time_s, 2) if result.time_s is not None else None,
+            # Where the time went: the search for a consistent spot, the descent, the last metres.
+            **{f"{state.value.lower()}_s": round(sum(d.state is state for d in result.decisions) / FlightConfig().rate_hz, 2) for state in (State.SEARCH, State.DESCEND, State.TOUCHDOWN)},
+            search_timeouts=sum(d.event is Event.SEARCH_TIMEOUT for d in result.decisions),
             wall_s=round(result.wall_s, 2),
         )
         return row
