@@ -39,7 +39,7 @@ def test_a_small_study_writes_its_four_outputs_and_the_method_beats_the_baseline
         assert int(r["search_timeouts"]) >= 0 and parts <= float(r["time_s"]) + 0.1
     assert all(float(r["descend_s"]) > 0 for r in rows if r["config"] == "SC")
     summary = json.loads((tmp_path / "two" / "summary.json").read_text())
-    assert summary["truth"] == "labels"
+    assert summary["truth"] == {"synthetic-0": "labels"}
     scene = summary["scenes"]["synthetic-0"]
     assert scene["SC"]["success_pct"] > scene["SU"]["success_pct"]
     assert scene["SC"]["iou"] is not None and scene["SU"]["iou"] is None  # the baseline does not look
@@ -110,3 +110,23 @@ def test_the_stanford_manifests_load_their_frames_and_tracks_at_their_scale() ->
         low, high = altitude_range(scene, CameraModel())  # each can show a view from 20 m
         assert low == 20.0 < high
         assert len(scene.agents_at(10.0).boxes) != 0 or len(scene.agents_at(0.0).boxes) != 0
+
+
+def test_a_scene_with_tracks_but_no_labels_is_judged_by_the_agents_boxes(tmp_path: Path) -> None:
+    """Labels as the truth over a scene with only agent tracks: the agents are the hazards, and
+    the report says so."""
+    import dataclasses
+
+    from riskland.emulation.synthetic import generate_scene
+
+    scene = dataclasses.replace(generate_scene(0), labels=None, name="tracks-only")
+    manifest = scene.save(tmp_path / "tracks-only")
+    paths = run_study([str(manifest)], ["SU"], 3, 0, "labels", Config(), 1, tmp_path / "out", "test", progress=False)
+    summary = json.loads(paths["summary.json"].read_text())
+    assert summary["truth"] == {"tracks-only": "labels: the agents' boxes (no per-pixel labels)"}
+    assert "agents' boxes" in paths["table.md"].read_text().splitlines()[0]
+    rows = list(csv.DictReader(paths["results.csv"].open()))
+    assert len(rows) == 3 and all(r["proximity_m"] for r in rows)
+    with pytest.raises(RisklandError, match="no labels for --oracle"):
+        oracle = dataclasses.replace(Config(), perception=dataclasses.replace(Config().perception, segmenter="oracle"))
+        run_study([str(manifest)], ["SC"], 1, 0, "labels", oracle, 1, tmp_path / "out2", "test", progress=False)

@@ -75,8 +75,11 @@ def summarize(rows: list[dict]) -> dict[str, dict[str, dict[str, object]]]:
     return out
 
 
-def table_markdown(summary: dict[str, dict[str, dict[str, object]]], truth: str) -> str:
-    lines = [f"Judged by: {truth}.", "", "| scene | config | " + " | ".join(c[1] for c in COLUMNS) + " |", "|---|---|" + "---|" * len(COLUMNS)]
+def table_markdown(summary: dict[str, dict[str, dict[str, object]]], judged_by: dict[str, str]) -> str:
+    """Table 1's layout; `judged_by` names each scene's truth."""
+    truths = sorted(set(judged_by.values()))
+    header = f"Judged by: {truths[0]}." if len(truths) == 1 else "Judged by: " + "; ".join(f"{s}: {t}" for s, t in judged_by.items()) + "."
+    lines = [header, "", "| scene | config | " + " | ".join(c[1] for c in COLUMNS) + " |", "|---|---|" + "---|" * len(COLUMNS)]
     for scene, configs in summary.items():
         best = {}
         for key, _, higher, _ in COLUMNS:
@@ -141,22 +144,27 @@ def _histograms_figure(rows: list[dict]) -> str:
     configs = list(dict.fromkeys(r["config"] for r in rows))
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.0 * len(metrics), 3.0), layout="constrained")
     for ax, (key, label) in zip(axes, metrics):
+        drawn = False
         for config in configs:
             values = [r[key] for r in rows if r["config"] == config and r[key] is not None]
             if values:
                 ax.hist(values, bins=15, alpha=0.5, label=config)
+                drawn = True
         ax.set_xlabel(label)
-        ax.legend(fontsize=7)
+        if drawn:
+            ax.legend(fontsize=7)
+        else:  # the baseline has no IoU, for one
+            ax.text(0.5, 0.5, "none measured", ha="center", va="center", transform=ax.transAxes)
     return _png(fig)
 
 
-def write_report(rows: list[dict], summary: dict, truth: str, scenes: dict[str, Scene], out_dir: Path, command: str) -> dict[str, Path]:
-    """All four outputs into `out_dir`; their paths."""
+def write_report(rows: list[dict], summary: dict, judged_by: dict[str, str], scenes: dict[str, Scene], out_dir: Path, command: str) -> dict[str, Path]:
+    """All four outputs into `out_dir`; their paths. `judged_by` names each scene's truth."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {name: out_dir / name for name in ("results.csv", "summary.json", "table.md", "report.html")}
     write_csv(rows, paths["results.csv"])
-    paths["summary.json"].write_text(json.dumps({"truth": truth, "command": command, "scenes": summary}, indent=2) + "\n", encoding="utf-8")
-    table = table_markdown(summary, truth)
+    paths["summary.json"].write_text(json.dumps({"truth": judged_by, "command": command, "scenes": summary}, indent=2) + "\n", encoding="utf-8")
+    table = table_markdown(summary, judged_by)
     paths["table.md"].write_text(table, encoding="utf-8")
     body = [f"<h1>riskland trials</h1><p><code>{html.escape(command)}</code></p>", _table_html(table)]
     body.append(f"<p>The paper's DC success: {PAPER_DC_SUCCESS_PCT[0]}–{PAPER_DC_SUCCESS_PCT[1]}%, its DC time {PAPER_DC_TIME_S[0]}–{PAPER_DC_TIME_S[1]} s.</p>")

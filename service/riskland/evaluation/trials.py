@@ -35,12 +35,13 @@ from riskland.errors import RisklandError
 from riskland.evaluation import TRUTHS
 from riskland.evaluation.metrics import METRIC_ALTITUDE_M, high_risk, high_risk_iou, metric_pose, touchdown_metrics, view_in_metric_camera
 from riskland.geometry import CameraModel, Pose
-from riskland.perception.classes import load_risk_table, risk_lut
+from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
 from riskland.perception.segmenter import open_segmenter
 
 CONFIGS = {"SU": (False, False), "SC": (False, True), "DU": (True, False), "DC": (True, True)}
 """name: (dynamic, controlled)"""
 ALTITUDE_M = (20.0, 60.0)
+AGENT_CLASSES = (int(Cls.PERSON), int(Cls.VEHICLE), int(Cls.BIKE))
 IOU_EVERY = 3
 """IoU is sampled on every third frame of the descent below 30 m: C_M's view costs a render and
 a segmentation of its own."""
@@ -126,8 +127,12 @@ class _Judge:
         return self._scenes[key]
 
     def reference(self, camera: SceneCamera, pose: Pose, t: float) -> np.ndarray:
-        """C_M's high-risk mask above `pose` at time t."""
+        """C_M's high-risk mask above `pose` at time t. With the labels as the truth but a scene
+        that has only agent tracks, the agents' boxes (and ground outside the scene) are the
+        labelled hazards."""
         view = camera.render(metric_pose(pose), t)
+        if self.truth == "labels" and camera.scene.labels is None:
+            return np.isin(view.labels, AGENT_CLASSES) | (view.labels == NO_GROUND)
         if self.truth == "labels":
             return high_risk(cv2.LUT(view.labels, self.lut), self.config.risk.high_level)
         return high_risk(self.segmenter.risk(view), self.config.risk.high_level)
@@ -223,12 +228,15 @@ def run_study(
         raise RisklandError(f"--jobs: at least 1, got {jobs}")
     if truth not in TRUTHS:
         raise RisklandError(f"--truth: one of {', '.join(TRUTHS)}, got {truth!r}")
-    opened = {}
+    opened, judged_by = {}, {}
     for name in scenes:  # every scene opens, with what the truth needs, before any trial flies
         scene = open_trial_scene(name)
-        if scene.labels is None and (truth == "labels" or config.perception.segmenter == "oracle"):
-            raise RisklandError(f"scene {name!r} has no labels: --truth labels and --oracle need them (use the network and --truth metric-camera)")
+        if scene.labels is None and config.perception.segmenter == "oracle":
+            raise RisklandError(f"scene {name!r} has no labels for --oracle to read: use the network")
+        if scene.labels is None and truth == "labels" and not len(scene.agents):
+            raise RisklandError(f"scene {name!r} has neither labels nor agent tracks: --truth labels has nothing to judge by (use --truth metric-camera)")
         opened[scene.name] = scene
+        judged_by[scene.name] = truth if truth != "labels" or scene.labels is not None else "labels: the agents' boxes (no per-pixel labels)"
     camera = CameraModel.from_config(config.camera)
     study = plan(scenes, configs, trials, seed, camera)
     rows: list[dict[str, object]] = []
@@ -241,4 +249,4 @@ def run_study(
             tally[1] += 1
             bar.set_postfix_str("  ".join(f"{c} {100 * w / n:.0f}%" for c, (w, n) in wins.items() if n))
             bar.update()
-    return write_report(rows, summarize(rows), truth, opened, out_dir, command)
+    return write_report(rows, summarize(rows), judged_by, opened, out_dir, command)
