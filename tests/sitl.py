@@ -12,7 +12,6 @@ import json
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -33,13 +32,6 @@ REPO = Path(__file__).resolve().parents[1]
 SITL_ROOT = Path(os.environ.get("RISKLAND_SITL") or Path(__file__).resolve().parents[2] / "shared" / "sitl")
 TRIGGER, CANCEL = 31010, 31011
 COMPANION = (1, 191)
-
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing holds right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def sitl_folder(name: str) -> Path:

@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from riskland.e2e_bench import free_udp_port
 from riskland.emulation.mavlink_vehicle import DROP_COMPANION_LINK
 from riskland.vehicle.dialect import Autopilot
-from sitl import ARDUPILOT, CANCEL, PX4, Flight, FlightScenarios, free_udp_port, landings, mode_after, read_flight_log, serving, take_over, wait_for_state
+from sitl import ARDUPILOT, CANCEL, PX4, Flight, FlightScenarios, landings, mode_after, read_flight_log, serving, take_over, wait_for_state
 
 PROFILES = {"px4": PX4, "ardupilot": ARDUPILOT}
 

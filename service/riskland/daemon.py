@@ -103,8 +103,7 @@ class Daemon:
         self.scene = self.source.scene if isinstance(self.source, SceneSource) else None
         self._failsafe: Trigger | None = None
         self._cancel = False
-        self._frame: RiskFrame | None = None
-        self._frame_image: np.ndarray | None = None  # the camera image of _frame, for the video
+        self._seen: tuple[RiskFrame, np.ndarray] | None = None  # the newest risk frame and its image
         self._landing_path: Path | None = None  # landing-<UTC at the trigger>.json
         self._video: LandingVideo | None = None
         self._stop = asyncio.Event()
@@ -287,8 +286,8 @@ class Daemon:
     def _control_step(self) -> None:
         now = self.clock()
         telemetry = self.tracker.latest()
-        frame, self._frame = self._frame, None
-        image = self._frame_image
+        seen, self._seen = self._seen, None
+        frame, image = seen if seen is not None else (None, None)
         failsafe, self._failsafe = self._failsafe, None
         cancel, self._cancel = self._cancel, False
         if failsafe is not None and self.lander.state is State.STANDBY:
@@ -309,13 +308,13 @@ class Daemon:
             self._wake_perception.set()  # the emergency's first frame now, not at the next warm one
         if self.episode is not None:
             self.episode.observe(decision, telemetry)
-            if self._video is not None and decision.frame is not None and frame is not None and image is not None:
+            if self._video is not None and decision.frame is not None and seen is not None:
                 self._video.add(image, frame.risk, decision, frame.pose, decision.t - self.episode.t_trigger)
         commander, sent_t = self.commander, None
         if commander is not None and telemetry is not None and decision.setpoint is not None and not self._watchdog.fired:
             commander.stream(decision.setpoint, telemetry, now)
             sent_t = self.clock()
-        self._record(decision, telemetry, now, sent_t, frame.pose if decision.frame is not None and frame is not None else None)
+        self._record(decision, telemetry, now, sent_t, frame.pose if decision.frame is not None and seen is not None else None)
         if decision.state is not self._last_state:
             self._status_line(decision.state, decision.event.value if decision.event else "", telemetry)
             self._last_state = decision.state
@@ -360,7 +359,7 @@ class Daemon:
                     log.exception("perception failed; the lander's frame timeout decides")
                 else:
                     if seen is not None:
-                        self._frame, self._frame_image = seen
+                        self._seen = seen
                         self._wake_control.set()
             period = 1.0 / (service.perception_rate_hz if controlling else service.warm_rate_hz or service.perception_rate_hz)
             await self._sleep(period - (self.clock() - started), self._wake_perception)
@@ -480,7 +479,8 @@ class Daemon:
         }
         if final_state is not None:  # the service stopped before the lander finished
             summary["final_state"], summary["reason"] = final_state, self._stop_reason or "stop"
-        path, self._landing_path = self._landing_path or unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json"), None
+        path, self._landing_path = self._landing_path, None
+        assert path is not None  # chosen at the trigger, with the episode
         video, self._video = self._video, None
         if video is not None:
             summary["video"] = {"path": str(video.path), "dropped_frames": video.dropped}

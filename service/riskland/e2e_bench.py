@@ -46,7 +46,8 @@ _READY_TIMEOUT_S = 30.0
 _LANDING_TIMEOUT_S = 240.0
 
 
-def _free_udp_port() -> int:
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing holds right now."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -80,7 +81,7 @@ def test_vehicle(autopilot: str, folder: Path) -> Iterator[tuple[str, str]]:
     """`riskland sim-vehicle` hovering 40 m over the scene's centre, in its own process as an
     autopilot would be; yields the companion's and a ground station's link URLs (listening on
     loopback). Its output goes to `folder`/vehicle.out, and is quoted when something fails."""
-    companion, gcs = _free_udp_port(), _free_udp_port()
+    companion, gcs = free_udp_port(), free_udp_port()
     output = folder / "vehicle.out"
     with output.open("w") as out:
         vehicle = subprocess.Popen(

@@ -92,8 +92,8 @@ class Installer:
         if path.exists() and (not replace or path.read_text(encoding="utf-8") == text):
             self.report.append(f"kept {path}" if not replace else f"unchanged {path}")
             return
-        verb = "replace" if path.exists() else "write"
-        self._say(f"{verb.removesuffix('e')}ed {path} ({mode:o})" if verb == "replace" else f"wrote {path} ({mode:o})", f"would {verb} {path} ({mode:o})")
+        done, would = ("replaced", "replace") if path.exists() else ("wrote", "write")
+        self._say(f"{done} {path} ({mode:o})", f"would {would} {path} ({mode:o})")
         if self.dry_run:
             return
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -74,12 +74,16 @@ def parse_configs(text: str) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+def _reach_per_m(camera: CameraModel) -> float:
+    """The view's half-diagonal on the ground per metre of altitude: what a view at any heading
+    needs around its centre."""
+    return math.tan(math.radians(camera.hfov_deg) / 2) * math.hypot(1.0, camera.height_px / camera.width_px)
+
+
 def altitude_range(scene: Scene, camera: CameraModel) -> tuple[float, float]:
     """20–60 m, capped so a view at any heading fits the scene."""
     half = min(scene.extent_m) / 2
-    # The view's half-diagonal on the ground per metre of altitude.
-    reach = math.tan(math.radians(camera.hfov_deg) / 2) * math.hypot(1.0, camera.height_px / camera.width_px)
-    top = min(ALTITUDE_M[1], 0.95 * half / reach)
+    top = min(ALTITUDE_M[1], 0.95 * half / _reach_per_m(camera))
     if top < ALTITUDE_M[0]:
         raise RisklandError(f"scene {scene.name!r} is {min(scene.extent_m):.0f} m across: too small to show a view from {ALTITUDE_M[0]:g} m")
     return ALTITUDE_M[0], top
@@ -87,7 +91,7 @@ def altitude_range(scene: Scene, camera: CameraModel) -> tuple[float, float]:
 
 def draw_starts(scene: Scene, camera: CameraModel, count: int, rng: np.random.Generator) -> list[tuple[float, float, float, float]]:
     low, high = altitude_range(scene, camera)
-    reach = math.tan(math.radians(camera.hfov_deg) / 2) * math.hypot(1.0, camera.height_px / camera.width_px)
+    reach = _reach_per_m(camera)
     half_ns, half_ew = (e / 2 for e in scene.extent_m)
     starts = []
     for _ in range(count):
