@@ -137,3 +137,16 @@ def test_a_stale_integral_cannot_park_the_vehicle_beside_a_new_target() -> None:
         roll, pitch = controller.update(target, np.array([vehicle.north_m, vehicle.east_m]), vehicle.yaw_rad, t)
         vehicle.step(Setpoint.from_radians(roll, pitch, 0.0, 0.0), 0.02)
     assert math.hypot(vehicle.north_m - target[0], vehicle.east_m - target[1]) < 0.5
+
+
+def test_chasing_a_target_that_moves_with_the_vehicle_does_not_wind_up_the_integral() -> None:
+    """A spot that keeps 1.5 m ahead of a vehicle moving at 1 m/s is inside the integral zone
+    the whole time: integrating there overshoots into a limit cycle that never lets p̄ settle
+    within τ (found flying the network over gates_video6). Still, the integral runs."""
+    gated, ungated = HorizontalController(ControlConfig()), HorizontalController(ControlConfig(horizontal_integral_speed_m_s=1e6))
+    for t in np.arange(0.0, 10.0, 0.05):
+        position = np.array([1.0 * t, 0.0])
+        for controller in (gated, ungated):
+            controller.update(position + [1.5, 0.0], position, 0.0, t)
+    assert abs(gated.north.integral) < 0.005  # the first steps, before the speed estimate rises
+    assert ungated.north.integral > 0.1

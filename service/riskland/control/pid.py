@@ -84,6 +84,7 @@ class HorizontalController:
         self.east = PIDController(gains)
         self.error_limit_m = config.horizontal_error_limit_m
         self.integral_zone_m = config.horizontal_integral_zone_m
+        self.integral_speed_m_s = config.horizontal_integral_speed_m_s
         self.tilt_limit_rad = math.radians(config.tilt_limit_deg)
 
     def reset(self) -> None:
@@ -96,7 +97,10 @@ class HorizontalController:
         if norm > self.error_limit_m:
             # Clipping the error, not the output, caps the approach speed at kp/kd · limit.
             error *= self.error_limit_m / norm
-        near = norm < self.integral_zone_m
+        # Integrate only near the target and nearly still: chasing a spot that moves with the
+        # vehicle's view, the integral otherwise overshoots into a limit cycle that holds p̄
+        # 1.5 m off the vehicle for minutes (found flying the network over gates_video6).
+        near = norm < self.integral_zone_m and math.hypot(self.north.rate, self.east.rate) < self.integral_speed_m_s
         tilt_ne = np.array(
             [
                 self.north.update(position_ne[0] + error[0], position_ne[0], t, near),
