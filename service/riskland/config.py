@@ -112,6 +112,12 @@ class SelectionConfig:
 @dataclass(frozen=True)
 class StabilizerConfig:
     window: int = param(10, "N: how many recent candidates are averaged into p̄.", lo=1, hi=1000)
+    average: str = param(
+        "medoid",
+        "How p̄ sums them up: 'medoid' (the candidate nearest the others, always a spot that was chosen) or 'median' (per axis) "
+        "are deaf to a candidate that flickers to a far spot for a frame or two, which drags the paper's 'mean' past τ and restarts the count.",
+        choices=("median", "medoid", "mean"),
+    )
     consistency_steps: int = param(10, "M: steps with ‖p̄ − c‖ < τ needed before descending.", lo=1, hi=1000)
     tau_m: float = param(1.0, "τ: radius on the ground within which p̄ counts as below the vehicle.", lo=0.0, lo_open=True)
 

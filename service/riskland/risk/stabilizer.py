@@ -36,6 +36,16 @@ class Stabilizer:
         self._window: deque[np.ndarray] = deque(maxlen=config.window)
         self.count = 0
 
+    def _average(self, window: deque[np.ndarray]) -> np.ndarray:
+        points = np.asarray(window)
+        if self.config.average == "mean":
+            return points.mean(axis=0)
+        if self.config.average == "median":
+            return np.median(points, axis=0)
+        # The medoid: the candidate with the least summed distance to the others.
+        spread = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1).sum(axis=1)
+        return points[int(np.argmin(spread))]
+
     def reset(self) -> None:
         self._window.clear()
         self.count = 0
@@ -45,13 +55,13 @@ class Stabilizer:
         """p̄ so far, or None before the first candidate."""
         if not self._window:
             return None
-        mean = np.mean(self._window, axis=0)
+        mean = self._average(self._window)
         return float(mean[0]), float(mean[1])
 
     def update(self, candidate_ne: np.ndarray, vehicle_ne: np.ndarray, acceptable: bool = True) -> Stability:
         """Add a candidate. `acceptable` False (an unsafe spot) breaks consistency like a far p̄."""
         self._window.append(np.asarray(candidate_ne, dtype=float))
-        mean = np.mean(self._window, axis=0)
+        mean = self._average(self._window)
         distance = float(np.linalg.norm(mean - np.asarray(vehicle_ne, dtype=float)))
         self.count = self.count + 1 if (distance < self.config.tau_m and acceptable) else 0
         return Stability((float(mean[0]), float(mean[1])), distance, self.count, self.count >= self.config.consistency_steps)
