@@ -85,3 +85,39 @@ def test_when_the_spot_is_lost_low_down_the_descent_stops_where_the_vehicle_is()
     after = vehicle.altitudes[lost : lost + 90]  # the next 3 s
     assert min(after) > at_loss - 0.75, (at_loss, min(after))  # it sank 2.2 m on the lead before
     assert _touchdown_error_m(vehicle) > 1.0 or not vehicle.landed  # not on the person
+
+
+def _descent_s(altitudes: list[float], top: float, bottom: float, rate_hz: float = 30.0) -> float:
+    """Seconds the vehicle took to sink from `top` to `bottom`."""
+    first = next(i for i, z in enumerate(altitudes) if z < top)
+    last = next(i for i, z in enumerate(altitudes) if z < bottom)
+    return (last - first) / rate_hz
+
+
+def test_the_descent_is_fast_high_up_over_clear_ground_and_the_papers_rate_low_down() -> None:
+    vehicle = Traced(*BEST_SPOT, 30.0)
+    decisions = fly(Config(), vehicle, FIELD, GRID)
+    assert vehicle.landed and _touchdown_error_m(vehicle) < 0.5
+    # The default law: 4 m/s above 12 m over ground clear for 3 m, 2 m/s below 6 m.
+    assert _descent_s(vehicle.altitudes, 24.0, 20.0) < 1.4
+    z = np.array(vehicle.altitudes)
+    sink = -np.diff(z) * 30.0
+    low = (z[1:] < 4.0) & (z[1:] > 2.2)  # 2 m below the ramp, above the autopilot's own land mode
+    assert sink[low].max() <= 1.25 * 2.0 + 0.05, sink[low].max()  # it slowed, not sank on the lead
+    clearances = [d.frame.clearance_m for d in decisions if d.state is State.DESCEND and d.frame is not None]
+    assert min(clearances) == pytest.approx(3.0)  # the ring field's level 3 is 4.5 m out
+
+
+def test_a_hazard_near_the_spot_slows_the_descent_high_up() -> None:
+    import cv2
+
+    near = FIELD.copy()
+    col, row = np.rint(GRID.to_cell(np.array((BEST_SPOT[0] + 1.0, BEST_SPOT[1])))).astype(int)
+    cv2.circle(near, (int(col), int(row)), int(0.3 / GRID.resolution_m), 4, -1)
+    clear, crowded = Traced(*BEST_SPOT, 30.0), Traced(*BEST_SPOT, 30.0)
+    fly(Config(), clear, FIELD, GRID)
+    decisions = fly(Config(), crowded, near, GRID)
+    assert crowded.landed
+    high_up = [d.frame.clearance_m for d, z in zip(decisions, crowded.altitudes) if d.state is State.DESCEND and d.frame is not None and z > 12.0]
+    assert high_up and max(high_up) < 2.5
+    assert _descent_s(crowded.altitudes, 24.0, 12.0) > 1.15 * _descent_s(clear.altitudes, 24.0, 12.0)

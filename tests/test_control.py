@@ -6,8 +6,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pointmass import PointMass
 
-from riskland.config import ControlConfig
-from riskland.control.pid import AltitudeController, DescentLaw, HorizontalController, PIDController, PIDGains
+from riskland.config import ControlConfig, DescentConfig
+from riskland.control.descent import DescentLaw, descent_rate
+from riskland.control.pid import AltitudeController, HorizontalController, PIDController, PIDGains
 from riskland.control.setpoint import Setpoint
 
 HERE = np.array([0.0, 0.0])
@@ -137,6 +138,37 @@ def test_a_stale_integral_cannot_park_the_vehicle_beside_a_new_target() -> None:
         roll, pitch = controller.update(target, np.array([vehicle.north_m, vehicle.east_m]), vehicle.yaw_rad, t)
         vehicle.step(Setpoint.from_radians(roll, pitch, 0.0, 0.0), 0.02)
     assert math.hypot(vehicle.north_m - target[0], vehicle.east_m - target[1]) < 0.5
+
+
+def test_descent_rate_is_fast_only_high_up_over_clear_ground() -> None:
+    config = DescentConfig(rate_m_s=2.0, fast_rate_m_s=4.0, slow_below_m=10.0, fast_above_m=20.0, clear_m=3.0)
+    assert descent_rate(config, 25.0, 3.0) == pytest.approx(4.0)
+    assert descent_rate(config, 25.0, None) == pytest.approx(4.0)  # nothing high-risk in view
+    assert descent_rate(config, 15.0, 3.0) == pytest.approx(3.0)  # half-way up the ramp
+    assert descent_rate(config, 25.0, 1.5) == pytest.approx(3.0)  # a hazard 1.5 m off the spot
+    assert descent_rate(config, 25.0, 0.0) == pytest.approx(2.0)
+    assert descent_rate(config, 8.0, None) == pytest.approx(2.0)  # low down: the paper's rate
+
+
+@given(
+    st.floats(0.0, 100.0), st.floats(0.0, 100.0), st.one_of(st.none(), st.floats(0.0, 20.0)), st.floats(0.0, 20.0), st.floats(0.1, 5.0), st.floats(0.0, 5.0)
+)
+def test_descent_rate_stays_between_its_limits_and_never_falls_with_height_or_clearance(
+    z1: float, z2: float, clearance: float | None, more: float, rate: float, extra: float
+) -> None:
+    config = DescentConfig(rate_m_s=rate, fast_rate_m_s=rate + extra)
+    low, high = sorted((z1, z2))
+    r = descent_rate(config, low, clearance)
+    assert rate - 1e-9 <= r <= rate + extra + 1e-9
+    assert descent_rate(config, high, clearance) >= r - 1e-9
+    assert descent_rate(config, low, None if clearance is None else clearance + more) >= r - 1e-9
+
+
+def test_the_descent_law_drops_at_the_rate_it_is_given() -> None:
+    law = DescentLaw(rate_m_s=2.0, max_lead_m=5.0)
+    law.reset(30.0, 0.0)
+    assert law.update(True, 30.0, 0.5, rate_m_s=4.0) == pytest.approx(28.0)
+    assert law.update(True, 29.0, 1.0) == pytest.approx(27.0)  # its own rate when none is given
 
 
 def test_chasing_a_target_that_moves_with_the_vehicle_does_not_wind_up_the_integral() -> None:

@@ -141,13 +141,23 @@ class ControlConfig:
     altitude_kd: float = param(0.2, "Climb rate per m/s of vertical speed, on the measurement.", lo=0.0)
     derivative_tau_s: float = param(0.1, "Time constant of the low-pass filter on every derivative.", lo=0.0)
     max_climb_m_s: float = param(2.0, "Largest commanded climb rate.", lo=0.0, lo_open=True)
-    max_descent_m_s: float = param(2.5, "Largest commanded descent rate.", lo=0.0, lo_open=True)
+    max_descent_m_s: float = param(4.5, "Largest commanded descent rate; above descent.fast_rate_m_s, or it caps the descent.", lo=0.0, lo_open=True)
 
 
 @dataclass(frozen=True)
 class DescentConfig:
-    rate_m_s: float = param(2.0, "Δz per second: how fast the altitude target drops while consistent.", lo=0.0, lo_open=True)
-    max_lead_m: float = param(3.0, "The altitude target never runs further than this below the vehicle; it must exceed 1.2·rate_m_s/altitude_kp or it caps the descent rate.", lo=0.0, lo_open=True)
+    rate_m_s: float = param(2.0, "Δz per second: how fast the altitude target drops while consistent, low down or near a hazard (the paper's one rate).", lo=0.0, lo_open=True)
+    fast_rate_m_s: float = param(
+        4.0, "Δz per second high up over clear ground; equal to rate_m_s, the paper's single rate. control.max_descent_m_s must allow it.", lo=0.0, lo_open=True
+    )
+    slow_below_m: float = param(6.0, "At or below this altitude the target drops at rate_m_s.", lo=0.0)
+    fast_above_m: float = param(12.0, "From this altitude up, clear ground gives the whole of fast_rate_m_s; linear in between.", lo=0.0, lo_open=True)
+    clear_m: float = param(
+        3.0, "Ground counts as clear when the nearest high-risk pixel is this far from the spot; nearer, the extra speed shrinks in proportion.", lo=0.0, lo_open=True
+    )
+    max_lead_m: float = param(
+        5.0, "The altitude target never runs further than this below the vehicle; it must exceed 1.2·fast_rate_m_s/altitude_kp or it caps the descent rate.", lo=0.0, lo_open=True
+    )
     hold_lead_m: float = param(
         0.5,
         "While the spot is not consistent, the altitude target stays at most this far below the vehicle, so a lost spot stops the descent near where it was; 0 holds exactly there, which stalls the descent when gusts make consistency flicker.",
@@ -336,6 +346,11 @@ def _cross_checks(config: Config) -> None:
     ex = config.expansion
     if config.lander.ceiling_m <= config.lander.final_altitude_m:
         raise ConfigError("lander.ceiling_m: must be above lander.final_altitude_m")
+    descent = config.descent
+    if descent.fast_rate_m_s < descent.rate_m_s:
+        raise ConfigError("descent.fast_rate_m_s: must be at least descent.rate_m_s (equal gives the paper's single rate)")
+    if descent.fast_above_m <= descent.slow_below_m:
+        raise ConfigError("descent.fast_above_m: must be above descent.slow_below_m")
     if ex.dilation_low_m > ex.dilation_high_m:
         raise ConfigError("expansion.dilation_low_m: must not exceed expansion.dilation_high_m (k_d shrinks as the vehicle descends)")
     if config.link.setpoint_component_id == config.link.component_id:

@@ -20,7 +20,8 @@ from enum import Enum
 import numpy as np
 
 from riskland.config import Config
-from riskland.control.pid import AltitudeController, DescentLaw, HorizontalController
+from riskland.control.descent import DescentLaw, descent_rate, sink_limit_m_s
+from riskland.control.pid import AltitudeController, HorizontalController
 from riskland.control.setpoint import Setpoint
 from riskland.errors import InvalidInputError
 from riskland.geometry import CameraModel, Pose
@@ -163,7 +164,7 @@ class Lander:
         self.pipeline = RiskPipeline(config, camera, timer)
         self.horizontal = HorizontalController(config.control)
         self.altitude = AltitudeController(config.control)
-        self.descent = DescentLaw(config.descent.rate_m_s, config.descent.max_lead_m, config.descent.hold_lead_m)
+        self.descent = DescentLaw.from_config(config.descent)
         self._timer = timer
         self.state = State.STANDBY
         self.reason = ""
@@ -273,10 +274,11 @@ class Lander:
         if self.state is State.TAKEOVER:
             target_ne = self._hold_ne
         descending = self.state is State.DESCEND and a is not None and a.consistent
-        target_alt = self.descent.update(descending, tel.altitude_m, t)
+        rate = descent_rate(self.config.descent, tel.altitude_m, a.clearance_m) if descending and a is not None else None
+        target_alt = self.descent.update(descending, tel.altitude_m, t, rate)
         position = np.array([tel.north_m, tel.east_m])
         roll, pitch = self.horizontal.update(target_ne, position, tel.yaw_rad, t)
-        climb = self.altitude.update(target_alt, tel.altitude_m, t)
+        climb = self.altitude.update(target_alt, tel.altitude_m, t, sink_limit_m_s(rate))
         setpoint = Setpoint.from_radians(roll, pitch, self._yaw_hold, climb)
         return setpoint, (float(target_ne[0]), float(target_ne[1])), target_alt
 

@@ -126,40 +126,8 @@ class AltitudeController:
     def reset(self) -> None:
         self.pd.reset()
 
-    def update(self, target_altitude_m: float, altitude_m: float, t: float) -> float:
+    def update(self, target_altitude_m: float, altitude_m: float, t: float, max_descent_m_s: float | None = None) -> float:
+        """The climb rate; `max_descent_m_s` tightens the descent limit for this step."""
         climb = self.pd.update(target_altitude_m, altitude_m, t)
-        return min(max(climb, -self.max_descent), self.max_climb)
-
-
-class DescentLaw:
-    """z_d ← z_d − Δz while consistent, never more than `max_lead_m` below the vehicle; and
-    pulled up to within `hold_lead_m` of it the moment it is not, so a lost spot stops the
-    descent near where the vehicle is, instead of letting it sink on the whole lead towards the
-    spot it no longer trusts."""
-
-    def __init__(self, rate_m_s: float, max_lead_m: float, hold_lead_m: float = 0.0) -> None:
-        self.rate_m_s = rate_m_s
-        self.max_lead_m = max_lead_m
-        self.hold_lead_m = hold_lead_m
-        self.target_m = 0.0
-        self._last_t: float | None = None
-
-    def reset(self, altitude_m: float, t: float) -> None:
-        self.target_m = altitude_m
-        self._last_t = t
-
-    def update(self, consistent: bool, altitude_m: float, t: float) -> float:
-        dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
-        self._last_t = t
-        if consistent:
-            # The lead limit only ever slows the drop; it never raises the target.
-            floor = min(self.target_m, altitude_m - self.max_lead_m)
-            self.target_m = max(self.target_m - self.rate_m_s * dt, floor)
-        else:
-            self.target_m = max(self.target_m, altitude_m - self.hold_lead_m)
-        return self.target_m
-
-    def raise_by(self, step_m: float, ceiling_m: float) -> float:
-        self.target_m = min(self.target_m + step_m, ceiling_m)
-        return self.target_m
-
+        limit = self.max_descent if max_descent_m_s is None else min(self.max_descent, max_descent_m_s)
+        return min(max(climb, -limit), self.max_climb)

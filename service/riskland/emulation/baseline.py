@@ -7,7 +7,8 @@ import numpy as np
 
 from riskland.config import Config
 from riskland.control.lander import Command, Event, LanderDecision, LanderInput, State
-from riskland.control.pid import AltitudeController, DescentLaw, HorizontalController
+from riskland.control.descent import DescentLaw, descent_rate, sink_limit_m_s
+from riskland.control.pid import AltitudeController, HorizontalController
 from riskland.control.setpoint import Setpoint
 from riskland.geometry import CameraModel
 from riskland.telemetry import FlightMode
@@ -20,7 +21,7 @@ class UncontrolledLander:
         self.rng = rng
         self.horizontal = HorizontalController(config.control)
         self.altitude = AltitudeController(config.control)
-        self.descent = DescentLaw(config.descent.rate_m_s, config.descent.max_lead_m, config.descent.hold_lead_m)
+        self.descent = DescentLaw.from_config(config.descent)
         self.state = State.STANDBY
         self.target_ne = np.zeros(2)
         self._yaw = 0.0
@@ -50,8 +51,11 @@ class UncontrolledLander:
         if self.state in (State.TAKEOVER, State.DESCEND) and tel is not None:
             position = np.array([tel.north_m, tel.east_m])
             above = np.linalg.norm(self.target_ne - position) < self.config.stabilizer.tau_m
-            target_alt = self.descent.update(self.state is State.DESCEND and above, tel.altitude_m, inp.t)
+            # It looks at nothing, so it descends as over clear ground: the times compare searches.
+            rate = descent_rate(self.config.descent, tel.altitude_m, None)
+            target_alt = self.descent.update(self.state is State.DESCEND and above, tel.altitude_m, inp.t, rate)
             roll, pitch = self.horizontal.update(self.target_ne, position, tel.yaw_rad, inp.t)
-            setpoint = Setpoint.from_radians(roll, pitch, self._yaw, self.altitude.update(target_alt, tel.altitude_m, inp.t))
+            climb = self.altitude.update(target_alt, tel.altitude_m, inp.t, sink_limit_m_s(rate))
+            setpoint = Setpoint.from_radians(roll, pitch, self._yaw, climb)
         target = (float(self.target_ne[0]), float(self.target_ne[1]))
         return LanderDecision(inp.t, self.state, event, command, setpoint, target, target_alt, None)

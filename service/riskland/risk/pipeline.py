@@ -55,8 +55,28 @@ class FrameAssessment:
     consistency: int = 0
     consistent: bool = False
     safe: bool = False
+    clearance_m: float | None = None  # from p̄ to the nearest high-risk ground, up to descent.clear_m
     working_scale: float = 1.0
     timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+def hazard_clearance_m(levels: np.ndarray, point_px: np.ndarray, gsd_m: float, radius_m: float, high_level: int) -> float:
+    """Ground distance from a point of a risk-level image to the nearest pixel at or above
+    `high_level`, searched only within `radius_m` (that value when none is nearer) and only
+    inside the image: what lies beyond the view is for the memory's unknown ground to answer.
+    A point outside the image is 0 m clear."""
+    if not np.isfinite(point_px).all():
+        return 0.0
+    u, v = (int(round(c)) for c in point_px)
+    h, w = levels.shape
+    if not (0 <= u < w and 0 <= v < h):
+        return 0.0
+    r = int(math.ceil(radius_m / gsd_m))
+    top, left = max(v - r, 0), max(u - r, 0)
+    rows, cols = np.nonzero(levels[top : v + r + 1, left : u + r + 1] >= high_level)
+    if not len(rows):
+        return radius_m
+    return min(float(np.sqrt(np.min((rows + top - v) ** 2 + (cols + left - u) ** 2))) * gsd_m, float(radius_m))
 
 
 class RiskPipeline:
@@ -131,6 +151,7 @@ class RiskPipeline:
         safe = best.risk <= self.config.risk.safe_max
         stability = self.stabilizer.update(np.array([best.north_m, best.east_m]), pose.ground_xy, safe or not require_safe)
         mean_px = self.camera.ground_to_image(pose, np.array(stability.mean_ne))
+        clearance = hazard_clearance_m(levels, view_camera.ground_to_image(pose, np.array(stability.mean_ne)), gsd, self.config.descent.clear_m, self.config.risk.high_level)
         lap("stabilizer")
 
         return FrameAssessment(
@@ -144,6 +165,7 @@ class RiskPipeline:
             consistency=stability.count,
             consistent=stability.consistent,
             safe=safe,
+            clearance_m=clearance,
             working_scale=scale,
             timings_ms=timings,
         )
