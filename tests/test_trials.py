@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import csv
 import json
+import socket
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -49,6 +51,8 @@ def test_a_small_study_writes_its_four_outputs_and_the_method_beats_the_baseline
     assert "| synthetic-0 | SC |" in table and "**" in table
     page = (tmp_path / "two" / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 2 and "http" not in page  # self-contained
+    assert page.count("data:image/jpeg;base64,") == 2  # an example landing of each configuration
+    assert "SC, trial 0: a success" in page or "SC, trial 0: a failure" in page
     # The same seed gives the same numbers in one process as in two.
     one = trials(tmp_path / "one", "--jobs", "1")
     assert one.returncode == 0, one.stderr[-3000:]
@@ -130,3 +134,28 @@ def test_a_scene_with_tracks_but_no_labels_is_judged_by_the_agents_boxes(tmp_pat
     with pytest.raises(RisklandError, match="no labels for --oracle"):
         oracle = dataclasses.replace(Config(), perception=dataclasses.replace(Config().perception, segmenter="oracle"))
         run_study([str(manifest)], ["SC"], 1, 0, "labels", oracle, 1, tmp_path / "out2", "test", progress=False)
+
+
+def test_a_dask_cluster_gives_the_same_results_as_local_processes(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed", reason="the cluster extra is not installed: pip install 'riskland[cluster]'")
+    config = replace(Config(), perception=replace(Config().perception, segmenter="oracle"))
+    study = (["builtin"], ["SU", "SC"], 3, 4, "labels", config)
+    run_study(*study, 1, tmp_path / "local", "test", progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        run_study(*study, 1, tmp_path / "dask", "test", progress=False, cluster=cluster.scheduler_address)
+    strip = lambda path: [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(path.open())]  # noqa: E731
+    local = strip(tmp_path / "local" / "results.csv")
+    assert len(local) == 6 and local == strip(tmp_path / "dask" / "results.csv")
+
+
+def test_a_cluster_that_does_not_answer_is_a_clear_error_before_anything_flies(tmp_path: Path) -> None:
+    pytest.importorskip("distributed", reason="the cluster extra is not installed: pip install 'riskland[cluster]'")
+    with socket.socket() as probe:  # a loopback port nobody listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with pytest.raises(RisklandError, match="tcp://HOST:PORT"):
+        run_study(["builtin"], ["SC"], 1, 0, "labels", Config(), 1, tmp_path / "out", "test", progress=False, cluster="127.0.0.1:8786")
+    with pytest.raises(RisklandError, match="no Dask scheduler answers"):
+        run_study(["builtin"], ["SC"], 1, 0, "labels", Config(), 1, tmp_path / "out", "test", progress=False, cluster=f"tcp://127.0.0.1:{port}")
+    assert not (tmp_path / "out").exists()

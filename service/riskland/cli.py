@@ -292,7 +292,7 @@ def _cmd_trials(args: argparse.Namespace) -> int:
     configs = parse_configs(args.configs)
     config = dataclasses.replace(config, perception=_chosen_perception(config, args.oracle, args.model))
     command = "riskland trials " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["trials"] else "riskland trials"
-    paths = run_study(args.scenes, configs, args.trials, args.seed, args.truth, config, args.jobs, Path(args.out), command, progress=sys.stderr.isatty())
+    paths = run_study(args.scenes, configs, args.trials, args.seed, args.truth, config, args.jobs, Path(args.out), command, progress=sys.stderr.isatty(), cluster=args.cluster)
     print((Path(args.out) / "table.md").read_text(), end="")
     for path in paths.values():
         print(f"wrote {path}")
@@ -496,6 +496,9 @@ def build_parser() -> argparse.ArgumentParser:
     which.add_argument("--oracle", action="store_true", help="segment with the scene's labels (the upper bound)")
     which.add_argument("--model", help="segment with this network file (default: the shipped one)")
     trials.add_argument("--jobs", type=int, default=default_jobs(), help=f"trials flown at once, one process each (default: the cores, {default_jobs()})")
+    trials.add_argument(
+        "--cluster", metavar="tcp://HOST:PORT", help="fly the trials on this Dask distributed scheduler instead of local processes (pip install 'riskland[cluster]')"
+    )
     trials.add_argument("--out", default="riskland-trials", help="output folder (default ./riskland-trials)")
     trials.add_argument("--config", help="TOML configuration (default: built-in defaults)")
     trials.set_defaults(func=_cmd_trials)

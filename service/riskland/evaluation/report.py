@@ -10,11 +10,13 @@ import html
 import io
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from riskland.emulation.scene import Scene
+from riskland.evaluation.examples import ExampleLanding
 
 # Table 1's columns: (key in summary, heading, better when higher, format)
 COLUMNS = (
@@ -158,8 +160,11 @@ def _histograms_figure(rows: list[dict]) -> str:
     return _png(fig)
 
 
-def write_report(rows: list[dict], summary: dict, judged_by: dict[str, str], scenes: dict[str, Scene], out_dir: Path, command: str) -> dict[str, Path]:
-    """All four outputs into `out_dir`; their paths. `judged_by` names each scene's truth."""
+def write_report(
+    rows: list[dict], summary: dict, judged_by: dict[str, str], scenes: dict[str, Scene], out_dir: Path, command: str, examples: Sequence[ExampleLanding] = ()
+) -> dict[str, Path]:
+    """All four outputs into `out_dir`; their paths. `judged_by` names each scene's truth;
+    `examples` are drawn into the page as image strips."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {name: out_dir / name for name in ("results.csv", "summary.json", "table.md", "report.html")}
     write_csv(rows, paths["results.csv"])
@@ -172,9 +177,30 @@ def write_report(rows: list[dict], summary: dict, judged_by: dict[str, str], sce
         scene_rows = [r for r in rows if r["scene"] == name]
         body.append(f"<h2>{html.escape(name)}: touchdowns</h2><img src='{_touchdowns_figure(scene, scene_rows)}'>")
     body.append(f"<h2>Metrics</h2><img src='{_histograms_figure(rows)}'>")
+    if examples:
+        first = next(iter(scenes))
+        body.append(f"<h2>{html.escape(first)}: one landing per configuration</h2>")
+        body.append("<p>The camera's view, a moment a second apart from trigger to touchdown: risk tinted, the chosen spot (blue), p̄ (green) and τ around the point below (yellow).</p>")
+        for example in examples:
+            body.append(f"<h3>{html.escape(_example_caption(example, rows, first))}</h3><img src='{_jpeg(example.strip)}'>")
     page = "<!doctype html><meta charset='utf-8'><title>riskland trials</title><style>body{font-family:sans-serif;max-width:1400px;margin:2em auto}table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}img{max-width:100%}</style>"
     paths["report.html"].write_text(page + "\n".join(body) + "\n", encoding="utf-8")
     return paths
+
+
+def _jpeg(image) -> str:  # type: ignore[no-untyped-def]
+    import cv2
+
+    ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 85])
+    return "data:image/jpeg;base64," + base64.b64encode(data.tobytes()).decode()
+
+
+def _example_caption(example: ExampleLanding, rows: list[dict], scene: str) -> str:
+    row = next((r for r in rows if r["scene"] == scene and r["config"] == example.config and r["trial"] == example.trial), None)
+    if row is None or not row["landed"]:
+        return f"{example.config}, trial {example.trial}: did not land"
+    verdict = "a success" if row["success"] else "a failure"
+    return f"{example.config}, trial {example.trial}: {verdict}, down in {row['time_s']} s from {row['start_altitude_m']} m"
 
 
 def _table_html(markdown: str) -> str:
