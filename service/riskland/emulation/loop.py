@@ -9,9 +9,9 @@ benchmark all fly through `fly_landing`.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Generator
-from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -87,21 +87,17 @@ class LandingResult:
         }
 
 
-Landing = Generator[SceneView, np.ndarray, LandingResult]
-"""One landing in flight: it yields each camera view it needs segmented, is sent the view's risk
-image, and returns its result. Segmenting outside the flight lets many landings share a batch."""
-
-
-def landing(
+def fly_landing(
     scene: Scene,
     start: Pose,
     config: Config,
+    segmenter: Segmenter,
     *,
     controlled: bool = True,
     flight: FlightConfig = FlightConfig(),
     seed: int = 0,
     observer: Callable[[FlightStep], None] | None = None,
-) -> Landing:
+) -> LandingResult:
     """Trigger the failsafe at t = 0 over `scene` from `start` and fly until touchdown."""
     wall0 = time.perf_counter()
     camera = CameraModel.from_config(config.camera)
@@ -117,7 +113,7 @@ def landing(
         view = risk = frame = None
         if controlled and i % flight.perception_every == 0 and not vehicle.landed:
             view = scene_camera.render(vehicle.pose, t)
-            risk = yield view
+            risk = segmenter.risk(view)
             frame = RiskFrame(t, risk, telemetry.pose())
             frames += 1
         decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0)))
@@ -152,42 +148,6 @@ def landing(
         trajectory=np.array(trajectory),
         decisions=decisions,
     )
-
-
-def fly_landing(scene: Scene, start: Pose, config: Config, segmenter: Segmenter, **options: Any) -> LandingResult:
-    """One landing, its views segmented one by one as they come (`landing`'s options)."""
-    return fly_together([landing(scene, start, config, **options)], segmenter)[0]
-
-
-def fly_together(landings: list[Landing], segmenter: Segmenter) -> list[LandingResult]:
-    """Fly landings side by side, each step segmenting the views they all wait on in one batch:
-    a network runs a batch faster per frame than frames one by one. Each landing's wall time is
-    then its share of the whole."""
-    wall0 = time.perf_counter()
-    results: dict[int, LandingResult] = {}
-    waiting: dict[int, SceneView] = {}
-
-    def advance(i: int, risk: np.ndarray | None) -> None:
-        try:
-            waiting[i] = landings[i].send(risk)  # type: ignore[arg-type]  # None starts a generator
-        except StopIteration as done:
-            results[i] = done.value
-            waiting.pop(i, None)
-
-    for i in range(len(landings)):
-        advance(i, None)
-    while waiting:
-        ids = list(waiting)
-        for i, risk in zip(ids, segment_views(segmenter, [waiting[i] for i in ids])):
-            advance(i, risk)
-    share = (time.perf_counter() - wall0) / max(len(landings), 1)
-    return [replace(results[i], wall_s=share) if len(landings) > 1 else results[i] for i in range(len(landings))]
-
-
-def segment_views(segmenter: Segmenter, views: list[SceneView]) -> list[np.ndarray]:
-    """Risk images of views: in one batch where the segmenter can (`risks`), else one by one."""
-    batch = getattr(segmenter, "risks", None)
-    return batch(views) if batch is not None and len(views) > 1 else [segmenter.risk(v) for v in views]
 
 
 def random_starts(scene: Scene, count: int, seed: int, altitude_m: tuple[float, float] = (20.0, 60.0), margin_m: float = 50.0) -> list[Pose]:

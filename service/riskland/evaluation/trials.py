@@ -8,8 +8,7 @@ Starts are drawn as VIVA-SAFELAND draws them: altitude uniform in 20–60 m, cap
 scene can show, and position uniform with the whole view (at any heading) inside the scene.
 Each trial's flight seed comes from its place in the study, so the same `--seed` gives the same
 numbers whichever executor runs them: local processes (`--jobs`) or a Dask cluster
-(`--cluster`). Either flies the study in batches of landings side by side, cut from the plan
-alone, whose camera views share one pass through the network.
+(`--cluster`).
 
 The reference (`--truth`) is `metric-camera`, C_M's risk from the same segmenter (Table 1), or
 `labels`, the scene's labels with the agents where they are at the time (Table 2).
@@ -20,7 +19,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,7 +29,7 @@ import numpy as np
 
 from riskland.config import Config
 from riskland.control.lander import Event, State
-from riskland.emulation.loop import FlightConfig, FlightStep, Landing, LandingResult, fly_together, landing
+from riskland.emulation.loop import FlightConfig, FlightStep, fly_landing
 from riskland.emulation.scene import Scene, load_scene
 from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.synthetic import generate_scene
@@ -46,9 +45,6 @@ CONFIGS = {"SU": (False, False), "SC": (False, True), "DU": (True, False), "DC":
 """name: (dynamic, controlled)"""
 ALTITUDE_M = (20.0, 60.0)
 AGENT_CLASSES = (int(Cls.PERSON), int(Cls.VEHICLE), int(Cls.BIKE))
-BATCH = 8
-"""Trials flown side by side in one process, their views segmented together: a batch of 8
-frames costs the network 6.0 ms a frame against 10.2 ms one by one (one core)."""
 IOU_EVERY = 3
 """IoU is sampled on every third frame of the descent below 30 m: C_M's view costs a render and
 a segmentation of its own."""
@@ -148,20 +144,13 @@ class _Judge:
             return high_risk(cv2.LUT(view.labels, self.lut), self.config.risk.high_level)
         return high_risk(self.segmenter.risk(view), self.config.risk.high_level)
 
-    def run(self, trials: list[Trial]) -> list[dict[str, object]]:
-        """The rows of trials flown side by side, their views segmented in shared batches."""
-        flights = [self._flight(trial) for trial in trials]
-        results = fly_together([landing for landing, _ in flights], self.segmenter)
-        return [row(result) for (_, row), result in zip(flights, results)]
-
     def example(self, trial: Trial) -> ExampleLanding:
         """The trial flown again, as the report's example of its configuration."""
         dynamic, controlled = CONFIGS[trial.config]
         scene = self.scene(trial.scene, dynamic)
         return example_landing(scene, Pose.at(*trial.start), self.config, self.segmenter, name=trial.config, trial=trial.index, controlled=controlled, seed=trial.flight_seed)
 
-    def _flight(self, trial: Trial) -> tuple[Landing, Callable[[LandingResult], dict[str, object]]]:
-        """The trial's landing, and how its result becomes its row."""
+    def run(self, trial: Trial) -> dict[str, object]:
         dynamic, controlled = CONFIGS[trial.config]
         scene = self.scene(trial.scene, dynamic)
         camera = SceneCamera(scene, self.camera)
@@ -182,37 +171,34 @@ class _Judge:
                 ious.append(iou)
 
         north, east, altitude, yaw = trial.start
-
-        def row_of(result: LandingResult) -> dict[str, object]:
-            row: dict[str, object] = {
-                "scene": scene.name, "config": trial.config, "trial": trial.index, "flight_seed": trial.flight_seed,
-                "start_north_m": round(north, 2), "start_east_m": round(east, 2), "start_altitude_m": round(altitude, 2),
-                "landed": result.landed, "final_state": result.final_state,
-            }  # fmt: skip
-            touchdown = None
-            if result.landed and result.touchdown_ne is not None:
-                reference = self.reference(camera, Pose.at(*result.touchdown_ne, 0.1, yaw), result.time_s or 0.0)
-                touchdown = touchdown_metrics(reference, self.camera.gsd_m(METRIC_ALTITUDE_M))
-            row.update(
-                touchdown_north_m=round(result.touchdown_ne[0], 2) if result.touchdown_ne else None,
-                touchdown_east_m=round(result.touchdown_ne[1], 2) if result.touchdown_ne else None,
-                success=bool(touchdown and touchdown.success),  # not landing is no success
-                risk_pct=round(touchdown.risk_pct, 2) if touchdown else None,
-                proximity_m=round(touchdown.proximity_m, 2) if touchdown else None,
-                proximity_capped=touchdown.proximity_capped if touchdown else None,
-                w1=touchdown.w1 if touchdown else None,
-                w2=touchdown.w2 if touchdown else None,
-                iou=round(float(np.mean(ious)), 3) if ious else None,
-                time_s=round(result.time_s, 2) if result.time_s is not None else None,
-                # Where the time went: the search for a consistent spot, the descent, the last metres.
-                **{f"{state.value.lower()}_s": round(sum(d.state is state for d in result.decisions) / FlightConfig().rate_hz, 2) for state in (State.SEARCH, State.DESCEND, State.TOUCHDOWN)},
-                search_timeouts=sum(d.event is Event.SEARCH_TIMEOUT for d in result.decisions),
-                wall_s=round(result.wall_s, 2),
-            )
-            return row
-
         start = Pose.at(north, east, altitude, yaw)
-        return landing(scene, start, self.config, controlled=controlled, seed=trial.flight_seed, observer=observe), row_of
+        result = fly_landing(scene, start, self.config, self.segmenter, controlled=controlled, seed=trial.flight_seed, observer=observe)
+        row: dict[str, object] = {
+            "scene": scene.name, "config": trial.config, "trial": trial.index, "flight_seed": trial.flight_seed,
+            "start_north_m": round(north, 2), "start_east_m": round(east, 2), "start_altitude_m": round(altitude, 2),
+            "landed": result.landed, "final_state": result.final_state,
+        }  # fmt: skip
+        touchdown = None
+        if result.landed and result.touchdown_ne is not None:
+            reference = self.reference(camera, Pose.at(*result.touchdown_ne, 0.1, yaw), result.time_s or 0.0)
+            touchdown = touchdown_metrics(reference, self.camera.gsd_m(METRIC_ALTITUDE_M))
+        row.update(
+            touchdown_north_m=round(result.touchdown_ne[0], 2) if result.touchdown_ne else None,
+            touchdown_east_m=round(result.touchdown_ne[1], 2) if result.touchdown_ne else None,
+            success=bool(touchdown and touchdown.success),  # not landing is no success
+            risk_pct=round(touchdown.risk_pct, 2) if touchdown else None,
+            proximity_m=round(touchdown.proximity_m, 2) if touchdown else None,
+            proximity_capped=touchdown.proximity_capped if touchdown else None,
+            w1=touchdown.w1 if touchdown else None,
+            w2=touchdown.w2 if touchdown else None,
+            iou=round(float(np.mean(ious)), 3) if ious else None,
+            time_s=round(result.time_s, 2) if result.time_s is not None else None,
+            # Where the time went: the search for a consistent spot, the descent, the last metres.
+            **{f"{state.value.lower()}_s": round(sum(d.state is state for d in result.decisions) / FlightConfig().rate_hz, 2) for state in (State.SEARCH, State.DESCEND, State.TOUCHDOWN)},
+            search_timeouts=sum(d.event is Event.SEARCH_TIMEOUT for d in result.decisions),
+            wall_s=round(result.wall_s, 2),
+        )
+        return row
 
 
 _JUDGE: _Judge | None = None
@@ -224,35 +210,21 @@ def _start_worker(config: Config, truth: str) -> None:
     _JUDGE = _Judge(config, truth)
 
 
-def _run_in_worker(batch: list[Trial]) -> list[dict[str, object]]:
+def _run_in_worker(trial: Trial) -> dict[str, object]:
     assert _JUDGE is not None
-    return _JUDGE.run(batch)
-
-
-def batches(trials: list[Trial], size: int = BATCH) -> list[list[Trial]]:
-    """The study cut into the batches flown side by side: consecutive trials, `size` at most,
-    of one scene and configuration. The cut depends on the plan alone, never on the executor,
-    so every executor segments the same views together."""
-    out: list[list[Trial]] = []
-    for trial in trials:
-        last = out[-1] if out else None
-        if last is None or len(last) == size or (last[0].scene, last[0].config) != (trial.scene, trial.config):
-            out.append([trial])
-        else:
-            last.append(trial)
-    return out
+    return _JUDGE.run(trial)
 
 
 _THREAD_JUDGES = threading.local()
 
 
-def _run_on_dask_worker(batch: list[Trial], config: Config, truth: str) -> list[dict[str, object]]:
+def _run_on_dask_worker(trial: Trial, config: Config, truth: str) -> dict[str, object]:
     """A Dask task: a worker runs tasks in threads, so each thread keeps a judge of its own."""
     judge = getattr(_THREAD_JUDGES, "judge", None)
     if judge is None or (judge.config, judge.truth) != (config, truth):
         cv2.setNumThreads(1)
         judge = _THREAD_JUDGES.judge = _Judge(config, truth)
-    return judge.run(batch)
+    return judge.run(trial)
 
 
 def connect_cluster(address: str):  # -> distributed.Client
@@ -274,21 +246,19 @@ def run_trials(trials: list[Trial], config: Config, truth: str, jobs: int, clust
     given, else from `jobs` processes (1: this one)."""
     single = replace(config, perception=replace(config.perception, threads=1))
     if cluster is not None:
-        futures = cluster.map(_run_on_dask_worker, batches(trials), config=single, truth=truth, pure=False)
+        futures = cluster.map(_run_on_dask_worker, trials, config=single, truth=truth, pure=False)
         for future in futures:
-            yield from future.result()
+            yield future.result()
         return
     if jobs <= 1:
         judge = _Judge(config, truth)
-        for batch in batches(trials):
-            yield from judge.run(batch)
+        yield from map(judge.run, trials)
         return
     # Spawned, not forked: a fork inherits OpenCV's and onnxruntime's thread pools mid-use, and
     # the children hang on their locks.
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_start_worker, initargs=(single, truth)) as pool:
-        for rows in pool.map(_run_in_worker, batches(trials)):
-            yield from rows
+        yield from pool.map(_run_in_worker, trials)
 
 
 def run_study(

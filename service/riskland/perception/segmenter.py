@@ -181,35 +181,24 @@ class NetworkSegmenter:
 
     def classes(self, image_bgr: np.ndarray) -> np.ndarray:
         """Class ids (uint8) at the frame's size."""
-        return self.classes_of([image_bgr])[0]
-
-    def classes_of(self, images_bgr: list[np.ndarray]) -> list[np.ndarray]:
-        """Class ids of frames, in one batch through the network."""
-        for image in images_bgr:
-            if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-                raise ValueError(f"expected a BGR uint8 image, got {image.dtype} {image.shape}")
+        if image_bgr.ndim != 3 or image_bgr.shape[2] != 3 or image_bgr.dtype != np.uint8:
+            raise ValueError(f"expected a BGR uint8 image, got {image_bgr.dtype} {image_bgr.shape}")
         h, w = self.meta.input_hw
         # One call resizes, scales to 0..1, swaps BGR to RGB and lays out NCHW (0.7 ms at 640×360).
-        ids = self._run(cv2.dnn.blobFromImages(images_bgr, 1.0 / 255.0, (w, h), swapRB=True))
-        return [cv2.resize(ids[k], image.shape[1::-1], interpolation=cv2.INTER_NEAREST) for k, image in enumerate(images_bgr)]
+        blob = cv2.dnn.blobFromImage(image_bgr, 1.0 / 255.0, (w, h), swapRB=True)
+        return cv2.resize(self._run(blob)[0], image_bgr.shape[1::-1], interpolation=cv2.INTER_NEAREST)
 
     def risk_image(self, image_bgr: np.ndarray) -> np.ndarray:
         return cv2.LUT(self.classes(image_bgr), self.lut)
 
     def risk(self, view) -> np.ndarray:
-        """The emulation loop's segmenter interface: risk of a scene view, from its pixels only."""
-        return self.risks([view])[0]
-
-    def risks(self, views: list) -> list[np.ndarray]:
-        """Risk of scene views, segmented in one batch. Where a view shows no ground (outside
-        the scene) it stays UNKNOWN; a real camera's frame has no such pixels."""
-        out = []
-        for view, ids in zip(views, self.classes_of([v.image for v in views])):
-            risk = cv2.LUT(ids, self.lut)
-            if view.labels is not None:
-                risk[view.labels == NO_GROUND] = UNKNOWN
-            out.append(risk)
-        return out
+        """The emulation loop's segmenter interface: risk of a scene view, from its pixels only.
+        Where the view shows no ground (outside the scene) it stays UNKNOWN; a real camera's
+        frame has no such pixels."""
+        risk = self.risk_image(view.image)
+        if view.labels is not None:
+            risk[view.labels == NO_GROUND] = UNKNOWN
+        return risk
 
 
 def export_torchscript(model: UNet, meta: ModelMeta, path: str | Path) -> None:
