@@ -180,5 +180,5 @@ def test_chasing_a_target_that_moves_with_the_vehicle_does_not_wind_up_the_integ
         position = np.array([1.0 * t, 0.0])
         for controller in (gated, ungated):
             controller.update(position + [1.5, 0.0], position, 0.0, t)
-    assert abs(gated.north.integral) < 0.005  # the first steps, before the speed estimate rises
+    assert abs(gated.north.integral) < 0.01  # the first half second, before the drift estimate rises
     assert ungated.north.integral > 0.1

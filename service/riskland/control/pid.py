@@ -63,6 +63,9 @@ class PIDController:
         return g.kp * error + self.integral - g.kd * self.rate
 
 
+DRIFT_TAU_S = 1.0
+
+
 class HorizontalController:
     """Target ground point → roll and pitch (radians), tilt-limited.
 
@@ -86,10 +89,14 @@ class HorizontalController:
         self.integral_zone_m = config.horizontal_integral_zone_m
         self.integral_speed_m_s = config.horizontal_integral_speed_m_s
         self.tilt_limit_rad = math.radians(config.tilt_limit_deg)
+        self.reset()
 
     def reset(self) -> None:
         self.north.reset()
         self.east.reset()
+        self.drift_ne = np.zeros(2)
+        """The velocity averaged over DRIFT_TAU_S: gusts average out of it, a chase does not."""
+        self._last_t: float | None = None
 
     def update(self, target_ne: np.ndarray, position_ne: np.ndarray, yaw_rad: float, t: float) -> tuple[float, float]:
         error = np.asarray(target_ne, float) - np.asarray(position_ne, float)
@@ -97,10 +104,14 @@ class HorizontalController:
         if norm > self.error_limit_m:
             # Clipping the error, not the output, caps the approach speed at kp/kd · limit.
             error *= self.error_limit_m / norm
-        # Integrate only near the target and nearly still: chasing a spot that moves with the
+        if self._last_t is not None and t > self._last_t:
+            dt = t - self._last_t
+            self.drift_ne += dt / (DRIFT_TAU_S + dt) * (np.array([self.north.rate, self.east.rate]) - self.drift_ne)
+        self._last_t = t
+        # Integrate only near the target and not drifting: chasing a spot that moves with the
         # vehicle's view, the integral otherwise overshoots into a limit cycle that holds p̄
         # 1.5 m off the vehicle for minutes (found flying the network over gates_video6).
-        near = norm < self.integral_zone_m and math.hypot(self.north.rate, self.east.rate) < self.integral_speed_m_s
+        near = norm < self.integral_zone_m and float(np.linalg.norm(self.drift_ne)) < self.integral_speed_m_s
         tilt_ne = np.array(
             [
                 self.north.update(position_ne[0] + error[0], position_ne[0], t, near),
