@@ -159,3 +159,18 @@ def test_a_cluster_that_does_not_answer_is_a_clear_error_before_anything_flies(t
     with pytest.raises(RisklandError, match="no Dask scheduler answers"):
         run_study(["builtin"], ["SC"], 1, 0, "labels", Config(), 1, tmp_path / "out", "test", progress=False, cluster=f"tcp://127.0.0.1:{port}")
     assert not (tmp_path / "out").exists()
+
+
+def test_an_example_landing_draws_its_views_down_to_the_ground_and_no_further(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The baseline segments nothing, so its example renders its own views: not the one on the
+    ground, where the camera's homography is singular (a 1,200-landing study died on it)."""
+    from riskland.emulation.synthetic import generate_scene
+    from riskland.evaluation import examples
+    from riskland.geometry import Pose
+    from riskland.perception.label_segmenter import LabelSegmenter
+
+    monkeypatch.setattr(examples, "EVERY_S", 1 / 30)  # every step, the touchdown's included
+    monkeypatch.setattr(examples, "WIDTH_PX", 64)
+    example = examples.example_landing(generate_scene(0), Pose.at(0.0, 0.0, 6.0, 0.0), Config(), LabelSegmenter(), name="SU", trial=0, controlled=False, seed=0)
+    assert example.result.landed
+    assert (example.strip.shape[1] + 6) // (64 + 6) == examples.MOMENTS

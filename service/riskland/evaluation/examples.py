@@ -19,6 +19,7 @@ from riskland.overlay import annotate
 MOMENTS = 5
 WIDTH_PX = 400
 EVERY_S = 1.0
+MIN_ALTITUDE_M = 0.2
 
 
 @dataclass(frozen=True)
@@ -38,8 +39,8 @@ def example_landing(scene: Scene, start: Pose, config: Config, segmenter: Segmen
     kept: list[np.ndarray] = []
 
     def observe(step: FlightStep) -> None:
-        if round(step.t * 30) % every:
-            return
+        if round(step.t * 30) % every or (step.view is None and step.pose.altitude_m < MIN_ALTITUDE_M):
+            return  # on the ground a camera sees nothing: its homography is singular
         # The baseline segments nothing, so its view is rendered here, untinted.
         view = step.view if step.view is not None else scene_camera.render(step.pose, step.t)
         frame = annotate(view.image, step.risk, step.decision, camera, step.pose, config.stabilizer.tau_m)

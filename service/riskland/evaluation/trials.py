@@ -278,7 +278,7 @@ def run_study(
     `cluster`), and write the four outputs; their paths."""
     from tqdm import tqdm
 
-    from riskland.evaluation.report import summarize, write_report
+    from riskland.evaluation.report import summarize, write_csv, write_report
 
     if trials < 1:
         raise RisklandError(f"--trials: at least 1, got {trials}")
@@ -314,6 +314,8 @@ def run_study(
     finally:
         if client is not None:
             client.close()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(rows, out_dir / "results.csv")  # the trials are on disk before anything more can fail
     # The report's examples: each configuration's first trial over the first scene, flown again.
     judge = _Judge(config, truth)
     firsts = [trial for trial in study if trial.scene == scenes[0] and trial.index == 0]
