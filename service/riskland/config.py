@@ -132,7 +132,7 @@ class ControlConfig:
     horizontal_integral_limit_deg: float = param(12.0, "Most tilt the integral may hold (anti-windup); enough for about 7 m/s of wind.", lo=0.0, hi=45.0)
     horizontal_integral_zone_m: float = param(3.0, "The integral only runs within this distance of the target.", lo=0.0)
     horizontal_integral_speed_m_s: float = param(
-        0.5, "…and only while the vehicle moves slower than this: wind holds it still off its target, a chase does not.", lo=0.0, lo_open=True
+        0.5, "…and only while the vehicle's velocity, averaged over 1 s, is under this: wind holds it still off its target, a chase does not.", lo=0.0, lo_open=True
     )
     horizontal_integral_leak_s: float = param(
         5.0, "Outside the zone the integral bleeds off with this time constant, so a stale wind estimate cannot hold the vehicle off a new target.", lo=0.0, lo_open=True
