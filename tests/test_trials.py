@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import socket
 import subprocess
 import sys
@@ -50,7 +51,7 @@ def test_a_small_study_writes_its_four_outputs_and_the_method_beats_the_baseline
     table = (tmp_path / "two" / "table.md").read_text()
     assert "| synthetic-0 | SC |" in table and "**" in table
     page = (tmp_path / "two" / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 2 and "http" not in page  # self-contained
+    assert page.count("data:image/png;base64,") == 2 and "http" not in re.sub(r"data:image/[a-z]+;base64,[A-Za-z0-9+/=]+", "", page)  # self-contained
     assert page.count("data:image/jpeg;base64,") == 2  # an example landing of each configuration
     assert "SC, trial 0: a success" in page or "SC, trial 0: a failure" in page
     # The same seed gives the same numbers in one process as in two.
