@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from riskland.config import Config
-from riskland.emulation.loop import FlightStep, LandingResult, Segmenter, fly_landing
+from riskland.emulation.loop import FlightConfig, FlightStep, LandingResult, Segmenter, fly_landing
 from riskland.emulation.scene import Scene
 from riskland.emulation.scene_camera import SceneCamera
 from riskland.geometry import CameraModel, Pose
@@ -35,11 +35,12 @@ def example_landing(scene: Scene, start: Pose, config: Config, segmenter: Segmen
     the strip shows MOMENTS of them evenly spread, the last near touchdown."""
     camera = CameraModel.from_config(config.camera)
     scene_camera = SceneCamera(scene, camera)
-    every = round(EVERY_S * 30)
+    rate_hz = FlightConfig().rate_hz  # fly_landing's own step rate
+    every = round(EVERY_S * rate_hz)
     kept: list[np.ndarray] = []
 
     def observe(step: FlightStep) -> None:
-        if round(step.t * 30) % every or (step.view is None and step.pose.altitude_m < MIN_ALTITUDE_M):
+        if round(step.t * rate_hz) % every or (step.view is None and step.pose.altitude_m < MIN_ALTITUDE_M):
             return  # on the ground a camera sees nothing: its homography is singular
         # The baseline segments nothing, so its view is rendered here, untinted.
         view = step.view if step.view is not None else scene_camera.render(step.pose, step.t)

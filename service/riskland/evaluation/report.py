@@ -163,11 +163,10 @@ def _histograms_figure(rows: list[dict]) -> str:
 def write_report(
     rows: list[dict], summary: dict, judged_by: dict[str, str], scenes: dict[str, Scene], out_dir: Path, command: str, examples: Sequence[ExampleLanding] = ()
 ) -> dict[str, Path]:
-    """All four outputs into `out_dir`; their paths. `judged_by` names each scene's truth;
+    """The summary, the table and the page into `out_dir`, beside the `results.csv` that
+    `write_csv` wrote there first; the four paths. `judged_by` names each scene's truth;
     `examples` are drawn into the page as image strips."""
-    out_dir.mkdir(parents=True, exist_ok=True)
     paths = {name: out_dir / name for name in ("results.csv", "summary.json", "table.md", "report.html")}
-    write_csv(rows, paths["results.csv"])
     paths["summary.json"].write_text(json.dumps({"truth": judged_by, "command": command, "scenes": summary}, indent=2) + "\n", encoding="utf-8")
     table = table_markdown(summary, judged_by)
     paths["table.md"].write_text(table, encoding="utf-8")
