@@ -264,6 +264,33 @@ def test_descend_best_policy_lands_on_the_best_spot_when_none_is_safe() -> None:
     rig.until(State.DESCEND, lambda: rig.step(risk=HAZARD))
 
 
+def test_descend_best_commits_to_its_spot_when_even_the_best_will_not_come_under_the_vehicle() -> None:
+    """The last resort: a second T without a consistent spot fixes the target where p̄ is, and
+    the descent starts once the vehicle is over it, whatever the choice does next."""
+    rig = drive_to(State.SEARCH, rig_config(no_spot_policy="descend_best"))
+    hole = HAZARD.copy()
+    hole[40:320, 440:640] = 0  # safe ground from about 6 m off; the rig never flies there itself
+    timeouts = []
+    for _ in range(int(2 * rig.config.lander.search_timeout_s / DT) + 6):
+        decision = rig.step(risk=hole)
+        assert rig.state is State.SEARCH
+        if decision.event is Event.SEARCH_TIMEOUT:
+            timeouts.append(decision)
+        if len(timeouts) == 2:
+            break
+    assert len(timeouts) == 2
+    committed = timeouts[1].target_ne
+    assert committed is not None and math.hypot(committed[0] - rig.north, committed[1] - rig.east) > 5.0
+    moved = HAZARD.copy()
+    moved[40:320, 0:200] = 0  # the choice moves to the other side; the commitment stays
+    for _ in range(5):
+        decision = rig.step(risk=moved)
+        assert rig.state is State.SEARCH and decision.target_ne == committed
+    rig.north, rig.east = committed
+    decision = rig.until(State.DESCEND, lambda: rig.step(risk=moved), limit=5)
+    assert decision.target_ne == committed
+
+
 def test_climb_policy_widens_the_view_up_to_the_ceiling_then_takes_the_best() -> None:
     rig = drive_to(State.SEARCH, rig_config(no_spot_policy="climb", climb_step_m=5.0, ceiling_m=28.0))
     targets = []

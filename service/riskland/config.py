@@ -177,7 +177,8 @@ class LanderConfig:
     no_spot_policy: str = param(
         "descend_best",
         "After T without a consistent safe spot: 'descend_best' lands on the best spot seen; "
-        "'climb' climbs to widen the view, up to the ceiling, then descends on the best.",
+        "'climb' climbs to widen the view, up to the ceiling, then descends on the best. "
+        "A further T without the best spot holding still under the vehicle fixes the target where p̄ is, and lands there at the slow rate.",
         choices=("descend_best", "climb"),
     )
     climb_step_m: float = param(5.0, "Climb per application of the 'climb' policy.", lo=0.0, lo_open=True)

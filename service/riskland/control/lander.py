@@ -171,6 +171,7 @@ class Lander:
         self._telemetry: Telemetry | None = None
         self._assessment: FrameAssessment | None = None
         self._accept_best = False
+        self._commit_ne: np.ndarray | None = None
         self._t_state = 0.0
         self._t_search = 0.0
         self._t_frame = 0.0
@@ -207,10 +208,16 @@ class Lander:
         if tel.altitude_m <= lc.final_altitude_m:
             events.add(Event.FINAL_ALTITUDE)
         if new_frame is not None:
-            events.add(Event.SPOT_CONSISTENT if new_frame.consistent else Event.SPOT_LOST)
+            events.add(Event.SPOT_CONSISTENT if self._consistent(new_frame, tel) else Event.SPOT_LOST)
         if inp.t - self._t_search > lc.search_timeout_s:
             events.add(Event.SEARCH_TIMEOUT)
         return events
+
+    def _consistent(self, frame: FrameAssessment, tel: Telemetry) -> bool:
+        """The pipeline's verdict; once committed, only whether the vehicle is over the spot."""
+        if self._commit_ne is None:
+            return frame.consistent
+        return float(np.hypot(tel.north_m - self._commit_ne[0], tel.east_m - self._commit_ne[1])) < self.config.stabilizer.tau_m
 
     def _fire(self, events: set[Event]) -> Event | None:
         transitions = TRANSITIONS[self.state]
@@ -226,6 +233,7 @@ class Lander:
         self.descent.reset(tel.altitude_m if tel else 0.0, t)
         self._assessment = None
         self._accept_best = False
+        self._commit_ne = None
         self._yaw_hold = tel.yaw_rad if tel else 0.0
         self._hold_ne = np.array(centre)
         self._t_frame = t
@@ -235,6 +243,11 @@ class Lander:
         self._t_search = t
         if lc.no_spot_policy == "climb" and self.descent.target_m < lc.ceiling_m:
             self.descent.raise_by(lc.climb_step_m, lc.ceiling_m)
+        elif self._accept_best and self._assessment is not None and self._assessment.mean_ne is not None:
+            # The last resort: even the best spot would not hold still under the vehicle for a
+            # whole T (low down, the view is small and the choice chases its edge). Stop
+            # choosing, and land on the spot p̄ is at now rather than hover until the battery is flat.
+            self._commit_ne = np.array(self._assessment.mean_ne)
         else:
             # Descend on the best spot there is: consistency no longer asks for a safe spot.
             self._accept_best = True
@@ -273,8 +286,13 @@ class Lander:
         target_ne = np.array(a.mean_ne) if (a is not None and a.mean_ne is not None) else self._hold_ne
         if self.state is State.TAKEOVER:
             target_ne = self._hold_ne
-        descending = self.state is State.DESCEND and a is not None and a.consistent
-        rate = descent_rate(self.config.descent, tel.altitude_m, a.clearance_m) if descending and a is not None else None
+        elif self._commit_ne is not None:
+            target_ne = self._commit_ne
+        rate = None
+        if self.state is State.DESCEND and a is not None and self._consistent(a, tel):
+            # A committed spot was never found clear, so it gets the slow rate.
+            rate = descent_rate(self.config.descent, tel.altitude_m, a.clearance_m if self._commit_ne is None else 0.0)
+        descending = rate is not None
         target_alt = self.descent.update(descending, tel.altitude_m, t, rate)
         position = np.array([tel.north_m, tel.east_m])
         roll, pitch = self.horizontal.update(target_ne, position, tel.yaw_rad, t)
