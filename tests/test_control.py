@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from pointmass import PointMass
 
 from riskland.config import ControlConfig, DescentConfig
-from riskland.control.descent import DescentLaw, descent_rate
+from riskland.control.descent import DescentLaw, descent_rate, within_autopilot_limit
 from riskland.control.pid import AltitudeController, HorizontalController, PIDController, PIDGains
 from riskland.control.setpoint import Setpoint
 
@@ -162,6 +162,16 @@ def test_descent_rate_stays_between_its_limits_and_never_falls_with_height_or_cl
     assert rate - 1e-9 <= r <= rate + extra + 1e-9
     assert descent_rate(config, high, clearance) >= r - 1e-9
     assert descent_rate(config, low, None if clearance is None else clearance + more) >= r - 1e-9
+
+
+@given(st.floats(0.1, 5.0), st.floats(0.0, 5.0), st.floats(0.1, 10.0), st.floats(0.0, 60.0), st.one_of(st.none(), st.floats(0.0, 20.0)))
+def test_the_autopilot_limit_caps_only_the_extra_speed(rate: float, extra: float, limit: float, altitude: float, clearance: float | None) -> None:
+    config = DescentConfig(rate_m_s=rate, fast_rate_m_s=rate + extra)
+    capped = within_autopilot_limit(config, limit)
+    r = descent_rate(capped, altitude, clearance)
+    assert r <= max(limit, rate) + 1e-9  # within the autopilot's limit, unless the paper's rate is above it
+    assert r >= rate - 1e-9 and r <= descent_rate(config, altitude, clearance) + 1e-9
+    assert capped.rate_m_s == rate and within_autopilot_limit(config, rate + extra + 1.0) == config
 
 
 def test_the_descent_law_drops_at_the_rate_it_is_given() -> None:

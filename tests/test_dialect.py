@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from riskland.config import VehicleConfig
 from riskland.telemetry import FlightMode
-from riskland.vehicle.dialect import ArduCopterThrust, Autopilot, Px4Thrust, climb_thrust, decode_mode
+from riskland.vehicle.dialect import ArduCopterThrust, Autopilot, Px4Thrust, climb_thrust, decode_mode, descent_limit_m_s
 
 G = 9.81
 
@@ -93,6 +93,14 @@ def test_parameters_read_from_the_autopilot_win_over_the_configuration() -> None
     assert (old.climb_up_m_s, old.climb_down_m_s) == (3.0, 1.2)
     assert climb_thrust(Autopilot.ARDUPILOT, cfg).climb_down_m_s == cfg.ardupilot_climb_down_m_s
     assert climb_thrust(Autopilot.PX4, cfg, {"MPC_THR_HOVER": 0.62}).hover == 0.62
+
+
+def test_the_autopilots_descent_limit_is_read_in_metres_per_second() -> None:
+    assert descent_limit_m_s(Autopilot.PX4, {"MPC_THR_HOVER": 0.5, "MPC_Z_VEL_MAX_DN": 1.5}) == 1.5
+    assert descent_limit_m_s(Autopilot.PX4, {"MPC_THR_HOVER": 0.5}) is None
+    assert descent_limit_m_s(Autopilot.ARDUPILOT, {"WP_SPD_UP": 2.5, "WP_SPD_DN": 3.0}) == 3.0
+    assert descent_limit_m_s(Autopilot.ARDUPILOT, {"WPNAV_SPEED_UP": 250.0, "WPNAV_SPEED_DN": 150.0}) == 1.5  # cm/s before 4.7
+    assert descent_limit_m_s(Autopilot.ARDUPILOT, {}) is None
 
 
 @pytest.mark.parametrize("autopilot, name", [(Autopilot.PX4, "AUTO.LOITER"), (Autopilot.PX4, "OFFBOARD"), (Autopilot.PX4, "POSCTL"), (Autopilot.ARDUPILOT, "GUIDED"), (Autopilot.ARDUPILOT, "BRAKE")])

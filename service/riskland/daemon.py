@@ -29,6 +29,7 @@ import logging
 import signal
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,7 @@ from pymavlink.dialects.v20 import all as mavlink
 from riskland.camera.opencv_source import OpenCVSource
 from riskland.camera.scene_source import SceneSource, open_scene
 from riskland.config import Config, redacted
+from riskland.control.descent import within_autopilot_limit
 from riskland.control.lander import MODE_COMMAND, CONTROLLING, TERMINAL, Command, Event, Lander, LanderInput, RiskFrame, State
 from riskland.episode import Episode
 from riskland.errors import RisklandError
@@ -50,7 +52,7 @@ from riskland.sd_notify import Notifier
 from riskland.telemetry import Telemetry
 from riskland.trajectory_plot import plot_trajectory
 from riskland.video import LandingVideo
-from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, climb_thrust
+from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, climb_thrust, descent_limit_m_s
 from riskland.vehicle.link import AutopilotLink
 from riskland.vehicle.offboard import OffboardCommander
 from riskland.vehicle.telemetry import PoseHistory, TelemetryTracker
@@ -181,6 +183,11 @@ class Daemon:
         action, params = self.link.plugins()
         values = await self._read_params(params, AUTOPILOT_PARAMS[status.autopilot])
         self.commander = OffboardCommander(self.link.offboard, action, climb_thrust(status.autopilot, self.config.vehicle, values))
+        limit = descent_limit_m_s(status.autopilot, values)
+        if limit is not None and limit < self.config.descent.fast_rate_m_s:
+            self.config = replace(self.config, descent=within_autopilot_limit(self.config.descent, limit))
+            self.lander = Lander(self.config, self.camera_model)  # no frame has reached the old one yet
+            log.info("descent: at most %.1f m/s high up, within the autopilot's own descent limit of %.1f m/s", self.config.descent.fast_rate_m_s, limit)
         log.info("connected: %s, system %d, mode %s; climb→thrust from %s", status.autopilot.value, link.autopilot_system_id, status.mode.name, values or "the configuration")
 
     async def _read_params(self, params: Any, groups: tuple[tuple[str, ...], ...]) -> dict[str, float]:

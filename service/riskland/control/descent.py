@@ -7,6 +7,8 @@ spot is clear: near a hazard, or below `slow_below_m`, it is the paper's rate ag
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from riskland.config import DescentConfig
 
 
@@ -31,6 +33,14 @@ def descent_rate(config: DescentConfig, altitude_m: float, clearance_m: float | 
     height = min(max((altitude_m - config.slow_below_m) / span, 0.0), 1.0)
     clear = 1.0 if clearance_m is None else min(max(clearance_m / config.clear_m, 0.0), 1.0)
     return config.rate_m_s + (config.fast_rate_m_s - config.rate_m_s) * height * clear
+
+
+def within_autopilot_limit(config: DescentConfig, autopilot_max_m_s: float) -> DescentConfig:
+    """The law with its extra speed high up held to the autopilot's own descent limit, but never
+    below `rate_m_s`, the paper's rate. riskland commands attitude and thrust, which that limit
+    does not govern, but the autopilot's height estimate and land detector are tuned to it:
+    PX4 SIH, after a descent at 3.3 m/s, disarmed the vehicle while it read 1 m above home."""
+    return replace(config, fast_rate_m_s=max(config.rate_m_s, min(config.fast_rate_m_s, autopilot_max_m_s)))
 
 
 class DescentLaw:

@@ -54,7 +54,7 @@ _DEFAULT_RATES_HZ = {
 }
 _HOLD_MODE = {Autopilot.PX4: "AUTO.LOITER", Autopilot.ARDUPILOT: "LOITER"}
 _LAND_MODE = {Autopilot.PX4: "AUTO.LAND", Autopilot.ARDUPILOT: "LAND"}
-_PARAMS = {Autopilot.PX4: {"MPC_THR_HOVER": 0.5, "COM_OF_LOSS_T": 1.0}, Autopilot.ARDUPILOT: {"WP_SPD_UP": 2.5, "WP_SPD_DN": 1.5, "GUID_TIMEOUT": 3.0}}
+_PARAMS = {Autopilot.PX4: {"MPC_THR_HOVER": 0.5, "MPC_Z_VEL_MAX_DN": 1.5, "COM_OF_LOSS_T": 1.0}, Autopilot.ARDUPILOT: {"WP_SPD_UP": 2.5, "WP_SPD_DN": 1.5, "GUID_TIMEOUT": 3.0}}
 _HOME = (47.397742, 8.545594, 488.0)  # lat, lon (degrees), altitude AMSL (m)
 _EARTH_RADIUS_M = 6_378_137.0
 _SETPOINT_FRESH_S = 0.5

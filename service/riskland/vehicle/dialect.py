@@ -157,8 +157,20 @@ def climb_thrust(autopilot: Autopilot, config: VehicleConfig, params: dict[str, 
     return Px4Thrust(hover, config.px4_climb_kp, config.px4_climb_ki, config.min_thrust, config.max_thrust)
 
 
+def descent_limit_m_s(autopilot: Autopilot, params: dict[str, float]) -> float | None:
+    """The fastest descent the autopilot allows itself, from the parameters read from it
+    (PX4's MPC_Z_VEL_MAX_DN, ArduCopter's WP_SPD_DN or, before 4.7, WPNAV_SPEED_DN in cm/s);
+    None when it did not say."""
+    if autopilot is Autopilot.ARDUPILOT:
+        if "WP_SPD_DN" in params:
+            return params["WP_SPD_DN"]
+        return params["WPNAV_SPEED_DN"] / 100 if "WPNAV_SPEED_DN" in params else None
+    return params.get("MPC_Z_VEL_MAX_DN")
+
+
 AUTOPILOT_PARAMS = {
     Autopilot.ARDUPILOT: (("WP_SPD_UP", "WP_SPD_DN"), ("WPNAV_SPEED_UP", "WPNAV_SPEED_DN")),
-    Autopilot.PX4: (("MPC_THR_HOVER",),),
+    Autopilot.PX4: (("MPC_THR_HOVER", "MPC_Z_VEL_MAX_DN"), ("MPC_THR_HOVER",)),
 }
-"""The parameters `climb_thrust` reads, by autopilot: the first group the autopilot knows."""
+"""The parameters `climb_thrust` and `descent_limit_m_s` read, by autopilot: the first group
+the autopilot knows."""
