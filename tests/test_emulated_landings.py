@@ -17,7 +17,7 @@ from riskland.emulation.dynamics import DynamicsConfig
 from riskland.emulation.loop import FlightConfig, FlightStep, LandingResult, fly_landing, random_starts
 from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 from riskland.perception.classes import Cls
-from riskland.perception.label_segmenter import LabelSegmenter
+from riskland.emulation.label_segmenter import LabelSegmenter
 
 STARTS = 20
 SEGMENTER = LabelSegmenter()

@@ -12,10 +12,10 @@ from hypothesis import strategies as st
 from riskland.cli import main
 from riskland.errors import RisklandError
 from riskland.perception.classes import Cls
-from riskland.perception.data import SampleSpec, load_unlabelled, real_sample
-from riskland.perception.pretrain import PretrainConfig, inpainting_loss, load_pretrained, patch_mask, pretrain
+from riskland.training.data import SampleSpec, load_unlabelled, real_sample
+from riskland.training.pretrain import PretrainConfig, inpainting_loss, load_pretrained, patch_mask, pretrain
 from riskland.perception.segmenter import ModelMeta
-from riskland.perception.train import to_tensors
+from riskland.training.train import to_tensors
 from riskland.perception.unet import UNet
 
 TINY = PretrainConfig(steps=40, batch=4, lr=3e-3, input_hw=(64, 96), widths=(8, 16, 32), patch_px=16)

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from riskland.perception.classes import Cls, load_risk_table, risk_lut
-from riskland.perception.data import LabelledImage, SampleSpec, load_image_mask_folder, load_real_pairs, real_sample, samples
-from riskland.perception.evaluate import evaluate
-from riskland.perception.mappings import IGNORE
+from riskland.training.data import LabelledImage, SampleSpec, load_image_mask_folder, load_real_pairs, real_sample, samples
+from riskland.training.evaluate import evaluate
+from riskland.training.mappings import IGNORE
 from riskland.perception.segmenter import ModelMeta, load_model
-from riskland.perception.train import TrainConfig, class_weights, to_tensors, train
+from riskland.training.train import TrainConfig, class_weights, to_tensors, train
 from riskland.errors import RisklandError
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real_pairs"
@@ -151,7 +151,7 @@ def test_scores_are_perfect_for_a_perfect_segmenter_and_flag_the_alarmist() -> N
 def test_whole_objects_are_cut_and_pasted_onto_open_ground_with_their_labels() -> None:
     import cv2
 
-    from riskland.perception.data import cut_objects, paste_objects
+    from riskland.training.data import cut_objects, paste_objects
 
     source_labels = np.full((60, 60), Cls.PAVED, np.uint8)
     source_labels[20:30, 20:26] = Cls.VEHICLE  # a whole car

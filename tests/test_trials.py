@@ -168,7 +168,7 @@ def test_an_example_landing_draws_its_views_down_to_the_ground_and_no_further(mo
     from riskland.emulation.synthetic import generate_scene
     from riskland.evaluation import examples
     from riskland.geometry import Pose
-    from riskland.perception.label_segmenter import LabelSegmenter
+    from riskland.emulation.label_segmenter import LabelSegmenter
 
     monkeypatch.setattr(examples, "EVERY_S", 1 / 30)  # every step, the touchdown's included
     monkeypatch.setattr(examples, "WIDTH_PX", 64)

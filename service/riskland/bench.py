@@ -80,7 +80,7 @@ def run_emulation_bench(config: Config, landings: int, seed: int = 0, progress: 
     """Whole emulated landings over the synthetic scene with the oracle segmenter."""
     from riskland.emulation.loop import fly_landing, random_starts
     from riskland.emulation.synthetic import generate_scene
-    from riskland.perception.label_segmenter import LabelSegmenter
+    from riskland.emulation.label_segmenter import LabelSegmenter
 
     scene = generate_scene(seed)
     segmenter = LabelSegmenter(config.perception.risk_table or None)

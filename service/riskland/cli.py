@@ -55,7 +55,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from riskland.emulation.scene import load_scene
     from riskland.emulation.synthetic import generate_scene
     from riskland.geometry import Pose
-    from riskland.perception.segmenter import open_segmenter
+    from riskland.segmenters import open_segmenter
 
     config = load_config(args.config)
     perception = _chosen_perception(config, args.oracle, args.model)
@@ -146,7 +146,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def _datasets(flag: str, specs: list[str]) -> list:
     """The labelled images of every `FOLDER:ENCODING:METRES_PER_PIXEL` given to `--flag`."""
-    from riskland.perception.data import load_image_mask_folder
+    from riskland.training.data import load_image_mask_folder
 
     pairs = []
     for spec in specs:
@@ -160,8 +160,8 @@ def _datasets(flag: str, specs: list[str]) -> list:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from riskland.perception.data import load_real_pairs
-    from riskland.perception.train import TrainConfig, train
+    from riskland.training.data import load_real_pairs
+    from riskland.training.train import TrainConfig, train
 
     real = load_real_pairs(args.real_pairs, exclude=tuple(args.hold_out)) if args.real_pairs else []
     real += _datasets("dataset", args.dataset)
@@ -184,7 +184,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _unlabelled(specs: list[str]) -> list:
     """The images of every `FOLDER:METRES_PER_PIXEL` given to --images."""
-    from riskland.perception.data import load_unlabelled
+    from riskland.training.data import load_unlabelled
 
     images = []
     for spec in specs:
@@ -198,7 +198,7 @@ def _unlabelled(specs: list[str]) -> list:
 
 
 def _cmd_pretrain(args: argparse.Namespace) -> int:
-    from riskland.perception.pretrain import PretrainConfig, pretrain
+    from riskland.training.pretrain import PretrainConfig, pretrain
 
     images = _unlabelled(args.images)
     config = PretrainConfig(steps=args.steps, seed=args.seed, threads=args.threads, **({"widths": tuple(args.widths)} if args.widths else {}))
@@ -213,7 +213,7 @@ def _cmd_pseudo_label(args: argparse.Namespace) -> int:
     import cv2
     from tqdm import tqdm
 
-    from riskland.perception.pseudo_labels import pseudo_label
+    from riskland.training.pseudo_labels import pseudo_label
     from riskland.perception.segmenter import load_model
 
     if not 0.0 < args.confidence < 1.0:
@@ -241,8 +241,8 @@ def _cmd_pseudo_label(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from riskland.perception.data import load_real_pairs
-    from riskland.perception.evaluate import evaluate, synthetic_validation
+    from riskland.training.data import load_real_pairs
+    from riskland.training.evaluate import evaluate, synthetic_validation
     from riskland.perception.segmenter import NetworkSegmenter
 
     segmenter = NetworkSegmenter(args.model, args.risk_table, threads=args.threads)

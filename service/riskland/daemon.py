@@ -45,10 +45,10 @@ from riskland.episode import Episode
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel
 from riskland.perception.classes import load_risk_table, risk_lut
-from riskland.perception.segmenter import open_segmenter
 from riskland.flight_logs import FlightLogs, unused_path, utc_stamp
 from riskland.recording import plain
 from riskland.sd_notify import Notifier
+from riskland.segmenters import open_segmenter
 from riskland.telemetry import Telemetry
 from riskland.trajectory_plot import plot_trajectory
 from riskland.video import LandingVideo

@@ -22,8 +22,8 @@ from riskland.config import config_from_dict
 from riskland.control.lander import TERMINAL, Event, LanderDecision
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
-from riskland.perception.segmenter import open_segmenter
 from riskland.recording import decision_from_dict
+from riskland.segmenters import open_segmenter
 from riskland.video import LandingVideo
 
 

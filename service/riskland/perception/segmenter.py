@@ -23,10 +23,7 @@ import cv2
 import numpy as np
 import torch
 
-from riskland.config import PerceptionConfig
 from riskland.errors import RisklandError
-from riskland.perception import SHIPPED_MODEL
-from riskland.perception.label_segmenter import LabelSegmenter
 from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 from riskland.risk.memory import UNKNOWN
@@ -221,11 +218,3 @@ def export_onnx(model: UNet, meta: ModelMeta, path: str | Path) -> None:
     graph = onnx.load(str(path))
     graph.metadata_props.add(key="meta.json", value=meta.to_json())
     onnx.save(graph, str(path))
-
-
-def open_segmenter(perception: PerceptionConfig):
-    """The segmenter the configuration names: the trained network (the shipped one unless
-    `perception.model` says otherwise) or the label-reading oracle."""
-    if perception.segmenter == "oracle":
-        return LabelSegmenter(perception.risk_table or None)
-    return NetworkSegmenter(perception.model or SHIPPED_MODEL, perception.risk_table or None, perception.threads)

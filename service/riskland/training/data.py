@@ -22,7 +22,7 @@ from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import NO_GROUND, Cls
-from riskland.perception.mappings import ENCODINGS, IGNORE, ISPRS, LOVEDA
+from riskland.training.mappings import ENCODINGS, IGNORE, ISPRS, LOVEDA
 
 _IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
 

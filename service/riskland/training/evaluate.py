@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from riskland.perception.classes import Cls
-from riskland.perception.data import LabelledImage, SampleSpec, SyntheticViews
-from riskland.perception.mappings import IGNORE
+from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews
+from riskland.training.mappings import IGNORE
 
 _EVAL_GSD_M = 0.08  # about 15 m up with the default camera and a 320-wide input
 

@@ -17,8 +17,8 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from riskland.perception.classes import Cls
-from riskland.perception.data import LabelledImage, SampleSpec, SyntheticViews, cut_objects, samples
-from riskland.perception.mappings import IGNORE
+from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews, cut_objects, samples
+from riskland.training.mappings import IGNORE
 from riskland.perception.segmenter import ModelMeta, save_checkpoint
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 
@@ -81,7 +81,7 @@ def train(
     meta = ModelMeta(input_hw=config.input_hw, widths=config.widths, trained_on=trained_on)
     model = UNet(len(Cls), config.widths)
     if config.init:
-        from riskland.perception.pretrain import load_pretrained  # pretrain builds on this module
+        from riskland.training.pretrain import load_pretrained  # pretrain builds on this module
 
         load_pretrained(config.init, model)
     optimiser = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)

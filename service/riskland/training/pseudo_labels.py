@@ -16,10 +16,10 @@ import cv2
 import numpy as np
 import torch
 
-from riskland.perception.mappings import IGNORE
+from riskland.training.mappings import IGNORE
 from riskland.perception.segmenter import ModelMeta
 from riskland.perception.tiling import TRAINED_GSD_M
-from riskland.perception.train import to_tensors
+from riskland.training.train import to_tensors
 
 _STRIDE = 64  # the U-Net's coarsest level: inputs are padded to a multiple of it
 

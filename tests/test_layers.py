@@ -1,0 +1,16 @@
+"""What flight loads stays below the emulator and the training tools: perception, the risk
+core and control import neither (a fresh interpreter, so nothing else has loaded them)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+FLIGHT = ("riskland.perception.segmenter", "riskland.perception.classes", "riskland.perception.tiling", "riskland.risk.pipeline", "riskland.control.lander")
+ABOVE = ("riskland.emulation", "riskland.training", "riskland.evaluation")
+
+
+def test_flight_modules_import_neither_the_emulator_nor_training() -> None:
+    code = f"import sys; import {', '.join(FLIGHT)}; print(sorted(m for m in sys.modules if m.startswith({ABOVE!r})))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
