@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 
 from riskland.perception.classes import Cls, load_risk_table
-from riskland.perception.mappings import ENCODINGS, IGNORE, ColourEncoding, IndexEncoding
+from riskland.training.mappings import ENCODINGS, IGNORE, ColourEncoding, IndexEncoding
 
 # Class counts of each dataset, as ../shared/data/PALETTES.txt lists them.
-SOURCE_CLASSES = {"sdd": 24, "udd5": 5, "udd6": 6, "uavid": 8, "aeroscapes": 12, "isprs": 7, "loveda": 8, "floodnet": 10}
+SOURCE_CLASSES = {"sdd": 24, "udd5": 5, "udd6": 6, "uavid": 8, "aeroscapes": 12, "isprs": 7, "loveda": 8, "floodnet": 10, "dronedeploy": 6}
 SOURCE_CLASSES["riskland"] = len(Cls)  # its own masks, as riskland segment writes them
 VALID = {int(c) for c in Cls} | {IGNORE}
 

@@ -145,16 +145,19 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _datasets(flag: str, specs: list[str]) -> list:
-    """The labelled images of every `FOLDER:ENCODING:METRES_PER_PIXEL` given to `--flag`."""
+    """The labelled images of every `FOLDER:ENCODING:SCALE` given to `--flag`, SCALE being metres
+    per pixel for every image or a scale table (.csv) that gives each its own."""
+    from pathlib import Path
+
     from riskland.training.data import load_image_mask_folder
 
     pairs = []
     for spec in specs:
         try:
             folder, encoding, mpp = spec.rsplit(":", 2)
-            scale = float(mpp)
+            scale: float | Path = Path(mpp) if mpp.lower().endswith(".csv") else float(mpp)
         except ValueError:
-            raise RisklandError(f"--{flag}: expected FOLDER:ENCODING:METRES_PER_PIXEL, got {spec!r}") from None
+            raise RisklandError(f"--{flag}: expected FOLDER:ENCODING:METRES_PER_PIXEL or FOLDER:ENCODING:SCALES.csv, got {spec!r}") from None
         pairs += load_image_mask_folder(folder, encoding, scale)
     return pairs
 
@@ -439,14 +442,14 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--threads", type=int, default=2)
     train.add_argument("--real-pairs", help="the real_pairs folder of ../shared/data (Potsdam, Vaihingen, LoveDA)")
     train.add_argument("--hold-out", action="append", default=[], metavar="NAME", help="leave a real pair out (e.g. vaihingen); repeatable")
-    train.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP", help="images/ + masks/ dataset; repeatable")
+    train.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP|SCALES.csv", help="images/ + masks/ dataset, at one scale or each image at its own (a stem,metres_per_pixel table); repeatable")
     train.add_argument("--no-synthetic", action="store_true", help="do not train on the synthetic generator")
     train.add_argument("--widths", type=int, nargs="+", help="channels per U-Net level (default: five levels, 16 32 64 128 128)")
     train.add_argument("--real-share", type=float, default=0.5, help="share of samples from real images (default 0.5)")
     train.add_argument("--paste-share", type=float, default=0.5, help="share of samples given real vehicles cut from the real pairs (default 0.5; 0 for none)")
     train.add_argument("--woods", type=float, default=0.3, help="share of the synthetic scenes' lawn lots grown over with trees (default 0.3)")
     train.add_argument("--street-trees", type=float, default=0.5, help="chance of a street tree at each sidewalk slot of the synthetic scenes (default 0.5)")
-    train.add_argument("--extra", action="append", default=[], metavar="FOLDER:ENCODING:MPP", help="like --dataset, but drawn for --extra-share of the real samples, whatever its size (pseudo-labels)")
+    train.add_argument("--extra", action="append", default=[], metavar="FOLDER:ENCODING:MPP|SCALES.csv", help="like --dataset, but drawn for --extra-share of the real samples, whatever its size (pseudo-labels)")
     train.add_argument("--extra-share", type=float, default=0.3, help="share of the real samples drawn from --extra (default 0.3)")
     train.add_argument("--init", metavar="PRETRAINED.pt", help="start from weights written by riskland pretrain")
     train.add_argument("--resume", action="store_true", help="go on from OUT/checkpoint.pt")
@@ -472,7 +475,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("evaluate", help="score a model on labelled real pairs and unseen synthetic views")
     evaluate.add_argument("model", nargs="?", default=_default_model(), help="model file (default: models/riskland-unet.onnx)")
     evaluate.add_argument("--real-pairs", help="the real_pairs folder of ../shared/data (Potsdam, Vaihingen, LoveDA)")
-    evaluate.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP", help="also score a labelled dataset (as riskland train --dataset reads it); repeatable")
+    evaluate.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP|SCALES.csv", help="also score a labelled dataset (as riskland train --dataset reads it); repeatable")
     evaluate.add_argument("--synthetic", type=int, default=40, help="synthetic views of unseen scenes to score (default 40; 0 for none)")
     evaluate.add_argument("--risk-table", help="class→risk TOML (default: the built-in table)")
     evaluate.add_argument("--json", metavar="OUT.json", help="also write every score here")

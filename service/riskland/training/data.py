@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cv2
@@ -23,6 +23,7 @@ from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import NO_GROUND, Cls
 from riskland.training.mappings import ENCODINGS, IGNORE, ISPRS, LOVEDA
+from riskland.training.scales import check_covers, read_scales
 
 _IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
 
@@ -100,10 +101,12 @@ def _folder_pairs(root: Path, encoding: str) -> list[tuple[Path, Path]]:
     return found
 
 
-def load_image_mask_folder(root: str | Path, encoding: str, metres_per_pixel: float) -> list[LabelledImage]:
+def load_image_mask_folder(root: str | Path, encoding: str, metres_per_pixel: float | Path) -> list[LabelledImage]:
     """A user dataset in `images/ + masks/`, or in its own layout (Semantic Drone Dataset, UDD,
     UAVid, AeroScapes, FloodNet: `LAYOUTS`), anywhere under `root`. Masks are matched by stem,
-    allowing a suffix such as FloodNet's `_lab`, and read in one of the known encodings."""
+    allowing a suffix such as FloodNet's `_lab`, and read in one of the known encodings.
+    `metres_per_pixel` is one scale for every image, or the path of a scale table (`scales.py`)
+    that gives each image its own."""
     root = Path(root)
     if encoding not in ENCODINGS:
         raise RisklandError(f"{root}: unknown encoding {encoding!r} (known: {', '.join(ENCODINGS)})")
@@ -119,10 +122,15 @@ def load_image_mask_folder(root: str | Path, encoding: str, metres_per_pixel: fl
             if mask is None:
                 raise RisklandError(f"{image_path}: no mask named {image_path.stem}.* in {masks}")
             image, labels = _read_pair(image_path, mask, ENCODINGS[encoding].to_internal)
-            pairs.append(LabelledImage(f"{root.name}/{image_path.stem}", image, labels, metres_per_pixel))
+            pairs.append(LabelledImage(f"{root.name}/{image_path.stem}", image, labels, 0.0))
     if not pairs:
         raise RisklandError(f"{root}: no images")
-    return pairs
+    if isinstance(metres_per_pixel, Path):
+        scales = read_scales(metres_per_pixel)
+        stems = [p.name.split("/", 1)[1] for p in pairs]
+        check_covers(metres_per_pixel, scales, stems)
+        return [replace(p, metres_per_pixel=scales[stem]) for p, stem in zip(pairs, stems)]
+    return [replace(p, metres_per_pixel=metres_per_pixel) for p in pairs]
 
 
 def load_unlabelled(folder: str | Path, metres_per_pixel: float) -> list[LabelledImage]:

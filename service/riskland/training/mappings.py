@@ -2,8 +2,10 @@
 
 Encodings are those of `../shared/data/PALETTES.txt`. A source class that mixes two of riskland's
 classes that differ in risk maps to IGNORE, so training neither teaches that trees are safe nor
-that lawns are dangerous: UDD's and AeroScapes' "vegetation" (trees and grass alike) is such a
-class. Every mapping is total: an id or colour the dataset does not define maps to IGNORE too.
+that lawns are dangerous: UDD's, AeroScapes' and DroneDeploy's "vegetation" (trees and grass
+alike) is such a class. One that mixes two safe classes takes the riskier of them, since risk may
+be overstated but never understated: DroneDeploy's "ground" (roads, drives, bare earth) is paved.
+Every mapping is total: an id or colour the dataset does not define maps to IGNORE too.
 """
 
 from __future__ import annotations
@@ -105,6 +107,13 @@ FLOODNET = IndexEncoding(
         ("vehicle", _C.VEHICLE), ("pool", _C.WATER), ("grass", _C.GRASS),
     ),
 )
+DRONEDEPLOY = IndexEncoding(
+    "DroneDeploy",
+    (
+        ("building", _C.BUILDING), ("clutter", _C.OBSTACLE), ("vegetation", IGNORE), ("water", _C.WATER),
+        ("ground", _C.PAVED), ("car", _C.VEHICLE),
+    ),
+)
 UAVID = ColourEncoding(
     "UAVid",
     (
@@ -126,5 +135,6 @@ ENCODINGS: dict[str, IndexEncoding | ColourEncoding] = {
     "isprs": ISPRS,
     "loveda": LOVEDA,
     "floodnet": FLOODNET,
+    "dronedeploy": DRONEDEPLOY,
     "riskland": RISKLAND,
 }
