@@ -143,8 +143,11 @@ def test_scores_are_perfect_for_a_perfect_segmenter_and_flag_the_alarmist() -> N
     perfect = evaluate(_Echo(), [pair], lut)
     assert perfect.high_risk_iou == 1.0 and perfect.vehicle_recall == 1.0 and perfect.safe_flagged_high == 0.0
     assert perfect.miou == 1.0 and set(perfect.class_iou) == {"grass", "vehicle", "building"}
+    assert perfect.agent_recall == 1.0 and perfect.grass_flagged_high == 0.0
     alarmist = evaluate(_Echo(int(Cls.BUILDING)), [pair], lut)
     assert alarmist.safe_flagged_high == 1.0 and alarmist.vehicle_recall == 0.0
+    # The car is called a roof: the wrong class, but still avoided. Every lawn is lost.
+    assert alarmist.agent_recall == 1.0 and alarmist.grass_flagged_high == 1.0
     assert 0.2 < alarmist.high_risk_iou < 0.4  # the high-risk share of the ground: not zero, which is why safe ground is scored too
 
 

@@ -258,13 +258,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if not sets:
         raise RisklandError("evaluate: give --real-pairs DIR, --dataset FOLDER:ENCODING:MPP and/or --synthetic N")
     report = {}
-    print(f"{'data':<22}{'high-risk IoU':>14}{'vehicle recall':>16}{'safe→high':>11}{'mIoU':>7}")
+    print(f"{'data':<32}{'high-risk IoU':>14}{'vehicle recall':>16}{'agent recall':>14}{'safe→high':>11}{'grass→high':>12}{'mIoU':>7}")
     for name, pairs in sets.items():
         scores = evaluate(segmenter, pairs, segmenter.lut)
         report[name] = dataclasses.asdict(scores)
         seen = "unseen scenes" if name == "synthetic" else "trained on" if name in trained_on else "held out"
-        recall = "-" if scores.vehicle_recall is None else f"{scores.vehicle_recall:.2f}"
-        print(f"{name + ' (' + seen + ')':<22}{scores.high_risk_iou:>14.2f}{recall:>16}{scores.safe_flagged_high:>11.2f}{scores.miou:>7.2f}")
+        recall, agents, grass = ("-" if v is None else f"{v:.2f}" for v in (scores.vehicle_recall, scores.agent_recall, scores.grass_flagged_high))
+        print(f"{name + ' (' + seen + ')':<32}{scores.high_risk_iou:>14.2f}{recall:>16}{agents:>14}{scores.safe_flagged_high:>11.2f}{grass:>12}{scores.miou:>7.2f}")
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
         print(f"wrote {args.json}")

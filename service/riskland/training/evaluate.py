@@ -2,7 +2,9 @@
 
 High-risk IoU compares pixels at risk ≥ γ_r, prediction against truth. Because calling
 everything dangerous scores well on it, the share of safe ground (classes the table rates at most 2,
-and below γ_r) flagged high is reported beside it, with vehicle recall.
+and below γ_r) flagged high is reported beside it, and the share of grass, the landing spot itself.
+Agent recall is the share of person, vehicle and bike pixels given a high risk, whatever class
+they are called: a car read as a person is still avoided.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ class Scores:
     vehicle_recall: float | None
     safe_flagged_high: float
     pixels: int
+    agent_recall: float | None = None
+    grass_flagged_high: float | None = None
 
 
 def _windows(pair: LabelledImage, input_hw: tuple[int, int], gsd_m: float) -> list[tuple[slice, slice]]:
@@ -61,6 +65,9 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
     either = confusion[high, :].sum() + confusion[:, high].sum() - both
     safe = level <= min(2, high_level - 1)
     vehicles = confusion[int(Cls.VEHICLE)].sum()
+    agents = [int(Cls.PERSON), int(Cls.VEHICLE), int(Cls.BIKE)]
+    agent_pixels = confusion[agents].sum()
+    grass = confusion[int(Cls.GRASS)].sum()
     return Scores(
         class_iou=iou,
         miou=float(np.mean(list(iou.values()))) if iou else 0.0,
@@ -68,6 +75,8 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
         vehicle_recall=float(tp[int(Cls.VEHICLE)] / vehicles) if vehicles else None,
         safe_flagged_high=float(confusion[np.ix_(safe, high)].sum() / max(confusion[safe].sum(), 1)),
         pixels=int(confusion.sum()),
+        agent_recall=float(confusion[np.ix_(agents, high)].sum() / agent_pixels) if agent_pixels else None,
+        grass_flagged_high=float(confusion[int(Cls.GRASS), high].sum() / grass) if grass else None,
     )
 
 
