@@ -172,11 +172,14 @@ def _cmd_train(args: argparse.Namespace) -> int:
     for flag in ("real_share", "paste_share", "woods", "street_trees", "extra_share"):
         if not 0.0 <= getattr(args, flag) <= 1.0:
             raise RisklandError(f"--{flag.replace('_', '-')}: must be within 0..1, got {getattr(args, flag)}")
+    if args.input_hw and any(v <= 0 or v % 32 for v in args.input_hw):
+        raise RisklandError(f"--input-hw: both sides must be positive multiples of 32, got {args.input_hw[0]} {args.input_hw[1]}")
     config = TrainConfig(
         steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads, real_share=args.real_share,
         paste_share=args.paste_share, woods=args.woods, street_trees=args.street_trees, init=args.init or "",
-        extra_share=args.extra_share if extra else 0.0,
+        extra_share=args.extra_share if extra else 0.0, encoder=args.encoder,
         **({"widths": tuple(args.widths)} if args.widths else {}),
+        **({"input_hw": tuple(args.input_hw)} if args.input_hw else {}),
     )
     names = sorted({p.name.split("/")[0] for p in real + extra})
     trained_on = " + ".join((["synthetic"] if not args.no_synthetic else []) + names)
@@ -445,6 +448,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP|SCALES.csv", help="images/ + masks/ dataset, at one scale or each image at its own (a stem,metres_per_pixel table); repeatable")
     train.add_argument("--no-synthetic", action="store_true", help="do not train on the synthetic generator")
     train.add_argument("--widths", type=int, nargs="+", help="channels per U-Net level (default: five levels, 16 32 64 128 128)")
+    train.add_argument("--input-hw", type=int, nargs=2, metavar=("H", "W"), help="the network's input size, divisible by 32 (default 192 320)")
+    train.add_argument(
+        "--encoder", choices=("scratch", "efficientnet-lite0"), default="scratch",
+        help="scratch: the U-Net from random weights; efficientnet-lite0: ImageNet EfficientNet-Lite0 cut at stride 16 (needs the train extra)",
+    )
     train.add_argument("--real-share", type=float, default=0.5, help="share of samples from real images (default 0.5)")
     train.add_argument("--paste-share", type=float, default=0.5, help="share of samples given real vehicles cut from the real pairs (default 0.5; 0 for none)")
     train.add_argument("--woods", type=float, default=0.3, help="share of the synthetic scenes' lawn lots grown over with trees (default 0.3)")

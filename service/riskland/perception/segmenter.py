@@ -25,6 +25,7 @@ import torch
 
 from riskland.errors import RisklandError
 from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
+from riskland.perception.lite_unet import LiteUNet
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 from riskland.risk.memory import UNKNOWN
 
@@ -45,6 +46,7 @@ class ModelMeta:
     widths: tuple[int, ...] = DEFAULT_WIDTHS
     format: str = MODEL_FORMAT
     trained_on: str = ""
+    encoder: str = "scratch"  # or "efficientnet-lite0" (LiteUNet; `widths` then unused)
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self))
@@ -57,6 +59,8 @@ class ModelMeta:
             raise ModelError(f"{source}: metadata is not riskland's ({err})") from None
         if meta.format != MODEL_FORMAT:
             raise ModelError(f"{source}: model format {meta.format!r}, this riskland reads {MODEL_FORMAT!r}")
+        if meta.encoder not in ENCODERS:
+            raise ModelError(f"{source}: encoder {meta.encoder!r}, this riskland knows {', '.join(ENCODERS)}")
         if meta.classes != CLASS_NAMES:
             raise ModelError(
                 f"{source}: trained for classes {list(meta.classes)}, but riskland's class set is {list(CLASS_NAMES)}"
@@ -64,7 +68,18 @@ class ModelMeta:
         return meta
 
 
-def save_checkpoint(path: str | Path, model: UNet, meta: ModelMeta, extra: dict | None = None) -> None:
+ENCODERS = ("scratch", "efficientnet-lite0")
+Network = UNet | LiteUNet
+
+
+def build_network(meta: ModelMeta) -> Network:
+    """The untrained network the metadata describes."""
+    if meta.encoder == "efficientnet-lite0":
+        return LiteUNet(len(meta.classes))
+    return UNet(len(meta.classes), meta.widths)
+
+
+def save_checkpoint(path: str | Path, model: Network, meta: ModelMeta, extra: dict | None = None) -> None:
     """The model's weights with its metadata (and, for training, anything in `extra`)."""
     torch.save({"format": MODEL_FORMAT, "meta": dataclasses.asdict(meta), "state_dict": model.state_dict(), **(extra or {})}, str(path))
 
@@ -94,21 +109,22 @@ def read_torch_file(path: str | Path, what: str = "model file") -> object:
         raise ModelError(f"{path}: not a readable {what} ({type(err).__name__}: {str(err).splitlines()[0][:200]})") from None
 
 
-def load_model(path: str | Path) -> tuple[UNet, ModelMeta]:
+def load_model(path: str | Path) -> tuple[Network, ModelMeta]:
     """The trainable network and its metadata from a riskland checkpoint."""
     checkpoint = read_torch_file(path)
     if not isinstance(checkpoint, dict) or "state_dict" not in checkpoint or "meta" not in checkpoint:
         raise ModelError(f"{path}: not a riskland model (no state_dict with metadata)")
     meta = ModelMeta.from_dict(checkpoint["meta"], str(path))
-    model = UNet(len(meta.classes), meta.widths)
+    model = build_network(meta)
     try:
         model.load_state_dict(checkpoint["state_dict"])  # copies half-precision weights into float
     except RuntimeError as err:
-        raise ModelError(f"{path}: weights do not fit a U-Net of widths {meta.widths} ({str(err).splitlines()[0]})") from None
+        shape = f"widths {meta.widths}" if meta.encoder == "scratch" else f"encoder {meta.encoder}"
+        raise ModelError(f"{path}: weights do not fit a U-Net of {shape} ({str(err).splitlines()[0]})") from None
     return model.eval(), meta
 
 
-def _traced(model: UNet, meta: ModelMeta) -> torch.jit.ScriptModule:
+def _traced(model: Network, meta: ModelMeta) -> torch.jit.ScriptModule:
     h, w = meta.input_hw
     with torch.inference_mode():
         return torch.jit.freeze(torch.jit.trace(Classifier(model, meta).eval(), torch.zeros(1, 3, h, w)))
@@ -198,12 +214,12 @@ class NetworkSegmenter:
         return risk
 
 
-def export_torchscript(model: UNet, meta: ModelMeta, path: str | Path) -> None:
+def export_torchscript(model: Network, meta: ModelMeta, path: str | Path) -> None:
     """The traced and frozen classifier graph, carrying the metadata as `meta.json`."""
     torch.jit.save(_traced(model, meta), str(path), _extra_files={"meta.json": meta.to_json()})
 
 
-def export_onnx(model: UNet, meta: ModelMeta, path: str | Path) -> None:
+def export_onnx(model: Network, meta: ModelMeta, path: str | Path) -> None:
     """The classifier graph as ONNX (any batch size), carrying the metadata as `meta.json`."""
     import onnx
 

@@ -17,7 +17,7 @@ def _conv(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
     return nn.Sequential(nn.Conv2d(c_in, c_out, 3, stride, 1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True))
 
 
-class _Block(nn.Sequential):
+class DoubleConv(nn.Sequential):
     def __init__(self, c_in: int, c_out: int) -> None:
         super().__init__(_conv(c_in, c_out), _conv(c_out, c_out))
 
@@ -34,8 +34,8 @@ class UNet(nn.Module):
         self.num_classes = num_classes
         self.widths = tuple(widths)
         self.stem = nn.Sequential(_conv(in_channels, widths[0], 2), _conv(widths[0], widths[0], 2))
-        self.down = nn.ModuleList([_Block(widths[0], widths[0])] + [_Block(a, b) for a, b in zip(widths[:-1], widths[1:])])
-        self.up = nn.ModuleList([_Block(b + a, a) for a, b in zip(widths[:-1], widths[1:])])
+        self.down = nn.ModuleList([DoubleConv(widths[0], widths[0])] + [DoubleConv(a, b) for a, b in zip(widths[:-1], widths[1:])])
+        self.up = nn.ModuleList([DoubleConv(b + a, a) for a, b in zip(widths[:-1], widths[1:])])
         self.head = nn.Conv2d(widths[0], num_classes, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

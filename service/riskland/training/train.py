@@ -19,8 +19,10 @@ from tqdm import tqdm
 from riskland.perception.classes import Cls
 from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews, cut_objects, samples
 from riskland.training.mappings import IGNORE
-from riskland.perception.segmenter import ModelMeta, save_checkpoint
+from riskland.errors import RisklandError
+from riskland.perception.segmenter import ModelMeta, build_network, save_checkpoint
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
+from riskland.training.imagenet import load_imagenet_encoder
 
 # Rare and critical classes weigh more: missing a person costs more than missing a lawn.
 _CLASS_WEIGHT = {Cls.VEHICLE: 3.0, Cls.PERSON: 4.0, Cls.BIKE: 4.0, Cls.OBSTACLE: 2.0}
@@ -49,6 +51,7 @@ class TrainConfig:
     threads: int = 2
     checkpoint_every: int = 200
     init: str = ""  # weights from `riskland pretrain` to start from (all but the head)
+    encoder: str = "scratch"  # or "efficientnet-lite0", started from ImageNet (`training/imagenet.py`)
     extra_share: float = 0.0  # of the real samples, drawn from the `extra` images
 
 
@@ -78,12 +81,16 @@ def train(
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
     random.seed(config.seed)
-    meta = ModelMeta(input_hw=config.input_hw, widths=config.widths, trained_on=trained_on)
-    model = UNet(len(Cls), config.widths)
+    meta = ModelMeta(input_hw=config.input_hw, widths=config.widths, trained_on=trained_on, encoder=config.encoder)
+    model = build_network(meta)
     if config.init:
         from riskland.training.pretrain import load_pretrained  # pretrain builds on this module
 
+        if not isinstance(model, UNet):
+            raise RisklandError(f"--init: `riskland pretrain` weights are for the scratch U-Net, not the {config.encoder} encoder")
         load_pretrained(config.init, model)
+    elif config.encoder == "efficientnet-lite0" and not (resume and (out / "checkpoint.pt").is_file()):
+        load_imagenet_encoder(model)  # type: ignore[arg-type]
     optimiser = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     warmup = max(1, config.steps // 20)
     schedule = torch.optim.lr_scheduler.LambdaLR(
