@@ -97,6 +97,22 @@ def test_the_committed_semantic_drone_table_covers_the_shared_frames() -> None:
     assert 0.003 <= min(scales) and max(scales) <= 0.05  # the data's 5–30 m, about 0.5–4 cm/px
 
 
+@pytest.mark.skipif(not (SHARED / "aeroscapes_nadir").is_dir(), reason="../shared/data/aeroscapes_nadir is not on this machine")
+def test_the_committed_aeroscapes_table_gives_each_sequence_its_scale() -> None:
+    pairs = load_image_mask_folder(SHARED / "aeroscapes_nadir", "aeroscapes", REPO / "datasets" / "aeroscapes_nadir_scales.csv")
+    by_sequence = {}
+    for p in pairs:
+        by_sequence.setdefault(p.name.split("/")[1].split("_")[0], set()).add(p.metres_per_pixel)
+    assert len(pairs) == 184 and all(len(v) == 1 for v in by_sequence.values())
+    assert by_sequence["040001"] == {0.008} and by_sequence["001101"] == {0.02}
+
+
+def test_the_train_command_refuses_an_input_size_the_network_cannot_halve(tmp_path: Path) -> None:
+    from riskland.cli import main
+
+    assert main(["train", "--out", str(tmp_path), "--steps", "1", "--input-hw", "100", "200"]) == 2
+
+
 @pytest.mark.skipif(not (SHARED / "dronedeploy_sample").is_dir(), reason="../shared/data/dronedeploy_sample is not on this machine")
 def test_the_dronedeploy_chips_map_onto_the_class_set() -> None:
     pairs = load_image_mask_folder(SHARED / "dronedeploy_sample", "dronedeploy", 0.1)
