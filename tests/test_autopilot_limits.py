@@ -24,7 +24,7 @@ def test_the_fast_descent_keeps_within_the_autopilots_descent_limit(tmp_path: Pa
     assert configured == flown == Config().descent.rate_m_s
     (flight_log,) = (tmp_path / "logs").glob("flight-*.jsonl")
     records = [json.loads(line) for line in flight_log.read_text().splitlines()]
-    header = next(r for r in records if r["kind"] == "config")
+    header = next(r for r in records if r["kind"] == "event" and r["what"] == "config")
     assert header["config"]["descent"]["fast_rate_m_s"] == configured  # the log says what was flown
     sinks = [-r["setpoint"]["climb_m_s"] for r in records if r["kind"] == "decision" and r.get("setpoint")]
     assert sinks and max(sinks) <= SINK_MARGIN * configured + 1e-6
