@@ -65,7 +65,10 @@ def test_a_hazard_out_of_view_is_remembered_from_another_pose(
 ) -> None:
     hazard = (first.north_m + dn, first.east_m + de)
     u0, v0 = CAMERA.ground_to_image(first, np.array(hazard))
-    assume(5 <= u0 <= CAMERA.width_px - 6 and 5 <= v0 <= CAMERA.height_px - 6)  # the first view sees it
+    # The first view sees it, its memory cell's centre included: low down a 0.1 m cell spans
+    # tens of pixels, and a cell whose centre falls outside the image is not written.
+    margin = 5 + 2 * 0.1 / CAMERA.gsd_m(first.altitude_m)
+    assume(margin <= u0 <= CAMERA.width_px - 1 - margin and margin <= v0 <= CAMERA.height_px - 1 - margin)
     field, grid = _hazard_field(hazard)
     memory = RiskMemory(MemoryConfig(resolution_m=0.1, size_cells=2048), centre_ne=hazard)
     assert memory.update(CAMERA, first, render_from_ground(field, grid, CAMERA, first)).accepted
