@@ -4,10 +4,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from riskland.cli import main
 from riskland.perception.classes import Cls
-from riskland.perception.segmenter import ModelError, ModelMeta, NetworkSegmenter, export_onnx, export_torchscript, load_model, save_checkpoint
+from riskland.perception.segmenter import (
+    Classifier, ModelError, ModelMeta, NetworkSegmenter, confidence_aware_risk, export_onnx, export_torchscript, load_model, save_checkpoint,
+)
 from riskland.perception.tiling import segment_at_scale
 from riskland.perception.unet import UNet
 
@@ -20,6 +25,8 @@ def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     model = UNet(len(Cls), META.widths).eval()
     for p in model.parameters():  # a random net, with a spread of classes in its argmax
         p.data.normal_(0, 0.5)
+    for p in model.head.parameters():  # and of confidences: scaling the logits keeps the argmax
+        p.data *= 2e-5
     path = tmp_path_factory.mktemp("model") / "m.pt"
     save_checkpoint(path, model, META)
     return path
@@ -59,6 +66,55 @@ def test_exports_agree_with_the_eager_model(model_file: Path, tmp_path: Path, su
         assert (exported.classes(image) == eager.classes(image)).mean() > 0.999
     blob = np.random.default_rng(2).random((3, 3, *META.input_hw), dtype=np.float32)
     assert (exported.ids(blob) == eager.ids(blob)).mean() > 0.999  # any batch size
+
+
+def test_the_graph_gives_the_winning_class_and_its_softmax_probability(model_file: Path) -> None:
+    model, meta = load_model(model_file)
+    blob = torch.rand(2, 3, *meta.input_hw)
+    ids, confidence = Classifier(model, meta, confidence=True)(blob)
+    assert torch.equal(Classifier(model, meta)(blob), ids)  # without it, the ids alone
+    with torch.inference_mode():
+        probs = torch.softmax(model((blob - torch.tensor(meta.mean_rgb).view(1, 3, 1, 1)) / torch.tensor(meta.std_rgb).view(1, 3, 1, 1)), 1)
+    assert torch.equal(ids.long(), probs.argmax(1))
+    assert torch.allclose(confidence, probs.max(1).values, atol=1e-5)
+    assert 1 / len(Cls) <= confidence.min() < 0.6 < confidence.max() <= 1.0  # some pixels unsure, some sure
+
+
+@given(
+    risk=arrays(np.uint8, (6, 7), elements=st.sampled_from([0, 1, 2, 3, 4, 255])),
+    confidence=arrays(np.float32, (6, 7), elements=st.floats(0, 1, width=32)),
+    min_confidence=st.floats(0, 1),
+    level=st.integers(0, 4),
+)
+def test_confidence_aware_risk_only_ever_raises_and_only_where_unsure(risk, confidence, min_confidence, level) -> None:
+    out = confidence_aware_risk(risk, confidence, min_confidence, level)
+    assert out.dtype == np.uint8 and (out >= risk).all()
+    sure = confidence >= min_confidence
+    assert (out[sure] == risk[sure]).all()
+    assert (out[~sure] >= level).all() and (out[~sure] == np.maximum(risk[~sure], level)).all()
+
+
+@pytest.mark.parametrize("suffix, flag", [(".ts", "--torchscript"), (".onnx", "--onnx")])
+def test_exports_carry_the_confidence_that_raises_risk(model_file: Path, tmp_path: Path, suffix: str, flag: str) -> None:
+    out = tmp_path / f"m{suffix}"
+    assert main(["export", str(model_file), flag, str(out), "--with-confidence"]) == 0
+    plain = NetworkSegmenter(out)
+    exported = NetworkSegmenter(out, min_confidence=0.6, unsure_level=4)
+    eager = NetworkSegmenter(model_file, trace=False, min_confidence=0.6, unsure_level=4)
+    for image in _images():
+        ids, risk = exported.classes_and_risk(image)
+        assert (ids == plain.classes(image)).all()
+        assert (risk >= plain.risk_image(image)).all() and (risk == 4).mean() > (plain.risk_image(image) == 4).mean()
+        assert (risk == eager.risk_image(image)).mean() > 0.999
+
+
+@pytest.mark.parametrize("suffix, flag", [(".ts", "--torchscript"), (".onnx", "--onnx")])
+def test_confidence_from_a_model_exported_without_it_is_a_clear_error(model_file: Path, tmp_path: Path, suffix: str, flag: str) -> None:
+    out = tmp_path / f"plain{suffix}"
+    assert main(["export", str(model_file), flag, str(out)]) == 0
+    assert NetworkSegmenter(out).classes(_images(1)[0]).shape == (120, 200)
+    with pytest.raises(ModelError, match=f"plain{suffix}: this export gives no confidence.*--with-confidence"):
+        NetworkSegmenter(out, min_confidence=0.5)
 
 
 def test_export_needs_a_target(model_file: Path) -> None:
@@ -179,6 +235,11 @@ def test_evaluate_scores_a_model_on_unseen_synthetic_views(model_file: Path, tmp
     assert 0.0 <= scores["high_risk_iou"] <= 1.0 and 0.0 <= scores["safe_flagged_high"] <= 1.0
     assert scores["pixels"] > 0 and "paved" in scores["class_iou"]
     assert main(["evaluate", str(model_file), "--synthetic", "0"]) == 2  # nothing to score
+    unsure = ["evaluate", str(model_file), "--synthetic", "1", "--min-confidence", "0.6", "--unsure-level", "4", "--json", str(tmp_path / "u.json")]
+    assert main(unsure) == 0
+    raised = json.loads((tmp_path / "u.json").read_text())["synthetic"]
+    assert raised["class_iou"] == scores["class_iou"] and raised["safe_flagged_high"] > scores["safe_flagged_high"]
+    assert main([*unsure[:5], "1.5"]) == 2 and main([*unsure[:7], "5"]) == 2
 
 
 def test_evaluate_scores_a_labelled_dataset_and_a_model_agrees_with_its_own_masks(model_file: Path, tmp_path: Path) -> None:

@@ -122,15 +122,18 @@ def test_datasets_load_in_their_own_layouts(tmp_path: Path) -> None:
 
 
 class _Echo:
-    """A segmenter that reads the class ids written into the image: a perfect one."""
+    """A segmenter that reads the class ids written into the image: a perfect one, unless told
+    an answer, or a risk floor (as a network unsure of everything gives)."""
 
     meta = ModelMeta(input_hw=(64, 96))
+    lut = risk_lut(load_risk_table())
 
-    def __init__(self, answer=None) -> None:
-        self.answer = answer
+    def __init__(self, answer=None, risk_floor: int = 0) -> None:
+        self.answer, self.risk_floor = answer, risk_floor
 
-    def classes(self, image):
-        return image[..., 0].copy() if self.answer is None else np.full(image.shape[:2], self.answer, np.uint8)
+    def classes_and_risk(self, image):
+        ids = image[..., 0].copy() if self.answer is None else np.full(image.shape[:2], self.answer, np.uint8)
+        return ids, np.maximum(self.lut[ids], self.risk_floor)
 
 
 def test_scores_are_perfect_for_a_perfect_segmenter_and_flag_the_alarmist() -> None:
@@ -149,6 +152,10 @@ def test_scores_are_perfect_for_a_perfect_segmenter_and_flag_the_alarmist() -> N
     # The car is called a roof: the wrong class, but still avoided. Every lawn is lost.
     assert alarmist.agent_recall == 1.0 and alarmist.grass_flagged_high == 1.0
     assert 0.2 < alarmist.high_risk_iou < 0.4  # the high-risk share of the ground: not zero, which is why safe ground is scored too
+    # Right classes, but risk raised everywhere: the risk scores follow the risk image, not the classes.
+    unsure = evaluate(_Echo(risk_floor=3), [pair], lut)
+    assert unsure.miou == 1.0 and unsure.vehicle_recall == 1.0
+    assert unsure.safe_flagged_high == 1.0 and unsure.grass_flagged_high == 1.0 and unsure.high_risk_iou == alarmist.high_risk_iou
 
 
 def test_whole_objects_are_cut_and_pasted_onto_open_ground_with_their_labels() -> None:

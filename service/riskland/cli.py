@@ -139,7 +139,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     model, meta = load_model(args.model)
     for out, export in ((args.torchscript, export_torchscript), (args.onnx, export_onnx)):
         if out:
-            export(model, meta, out)
+            export(model, meta, out, confidence=args.with_confidence)
             print(f"wrote {out}")
     return 0
 
@@ -250,8 +250,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from riskland.training.data import load_real_pairs
     from riskland.training.evaluate import evaluate, synthetic_validation
     from riskland.perception.segmenter import NetworkSegmenter
+    from riskland.risk.memory import MAX_LEVEL
 
-    segmenter = NetworkSegmenter(args.model, args.risk_table, threads=args.threads)
+    if not 0 <= args.min_confidence <= 1:
+        raise RisklandError(f"--min-confidence: must be 0..1, got {args.min_confidence}")
+    if not 0 <= args.unsure_level <= MAX_LEVEL:
+        raise RisklandError(f"--unsure-level: must be 0..{MAX_LEVEL}, got {args.unsure_level}")
+    segmenter = NetworkSegmenter(args.model, args.risk_table, args.threads, min_confidence=args.min_confidence, unsure_level=args.unsure_level)
     trained_on = set(segmenter.meta.trained_on.split(" + "))
     sets: dict[str, list] = {}
     for pair in (load_real_pairs(args.real_pairs) if args.real_pairs else []) + _datasets("dataset", args.dataset):
@@ -434,6 +439,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("model", help="a model file written by riskland train")
     export.add_argument("--torchscript", metavar="OUT.ts", help="write the traced, frozen TorchScript classifier here")
     export.add_argument("--onnx", metavar="OUT.onnx", help="write the ONNX classifier here (run by onnxruntime, the fastest)")
+    export.add_argument("--with-confidence", action="store_true", help="also output the winning class's probability, for perception.min_confidence (costs about 2 ms a frame)")
     export.set_defaults(func=_cmd_export)
 
     train = sub.add_parser("train", help="train the segmentation network")
@@ -486,6 +492,8 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP|SCALES.csv", help="also score a labelled dataset (as riskland train --dataset reads it); repeatable")
     evaluate.add_argument("--synthetic", type=int, default=40, help="synthetic views of unseen scenes to score (default 40; 0 for none)")
     evaluate.add_argument("--risk-table", help="class→risk TOML (default: the built-in table)")
+    evaluate.add_argument("--min-confidence", type=float, default=0.0, metavar="P", help="confidence-aware risk: raise the risk where the top class probability is below P (default 0: off)")
+    evaluate.add_argument("--unsure-level", type=int, default=3, metavar="L", help="the risk level given at least to unsure pixels (default 3)")
     evaluate.add_argument("--json", metavar="OUT.json", help="also write every score here")
     evaluate.add_argument("--threads", type=int, default=2)
     evaluate.set_defaults(func=_cmd_evaluate)

@@ -193,6 +193,13 @@ class PerceptionConfig:
     segmenter: str = param("network", "`network` (the trained U-Net) or `oracle` (the scene's own labels, emulation only).", choices=("network", "oracle"))
     model: str = param("", "Network file (.onnx, .ts or .pt); empty for the shipped models/riskland-unet.onnx.")
     threads: int = param(2, "CPU threads for the network.", lo=1, hi=64)
+    min_confidence: float = param(
+        0.0,
+        "Confidence-aware risk: where the network's top class probability is below this, the pixel's risk is raised to "
+        "unsure_level, never lowered; 0 turns it off. Needs a model exported with its confidence (riskland export --with-confidence).",
+        lo=0.0, hi=1.0,
+    )
+    unsure_level: int = param(3, "The risk level at least given to pixels the network is unsure of (see min_confidence).", lo=0, hi=4)
 
 
 @dataclass(frozen=True)

@@ -14,4 +14,7 @@ def open_segmenter(perception: PerceptionConfig) -> NetworkSegmenter | LabelSegm
     label-reading oracle."""
     if perception.segmenter == "oracle":
         return LabelSegmenter(perception.risk_table or None)
-    return NetworkSegmenter(perception.model or SHIPPED_MODEL, perception.risk_table or None, perception.threads)
+    return NetworkSegmenter(
+        perception.model or SHIPPED_MODEL, perception.risk_table or None, perception.threads,
+        min_confidence=perception.min_confidence, unsure_level=perception.unsure_level,
+    )

@@ -7,6 +7,12 @@ riskland's class set, so a model trained for another class set is refused rather
 misread. Inference resizes the frame to the network's input, runs the classifier graph
 (normalisation, network, argmax) with a set number of threads, and resizes the class ids back
 with nearest neighbour: no Python work per pixel.
+
+A segmenter given `min_confidence` makes its risk confidence-aware: where the winning class's
+probability is below it, the pixel's risk is raised to `unsure_level` (never lowered), so the
+network's doubt keeps the vehicle away rather than reading as the likeliest class. The
+probability is an optional second output of the graph: it cost 2.3 ms a frame (7.5 → 9.8 ms),
+so only exports asked for it carry it.
 """
 
 from __future__ import annotations
@@ -86,16 +92,28 @@ def save_checkpoint(path: str | Path, model: Network, meta: ModelMeta, extra: di
 
 class Classifier(torch.nn.Module):
     """Normalisation, the network and the argmax as one graph: an RGB blob (N×3×H×W, 0..1) in,
-    uint8 class ids (N×H×W) out. Exports carry this graph, so every backend is fed and read alike."""
+    uint8 class ids (N×H×W) out, and with `confidence` also the winning class's softmax
+    probability (N×H×W float). Exports carry this graph, so every backend is fed and read alike."""
 
-    def __init__(self, model: torch.nn.Module, meta: ModelMeta) -> None:
+    def __init__(self, model: torch.nn.Module, meta: ModelMeta, confidence: bool = False) -> None:
         super().__init__()
         self.model = model.eval()
+        self.confidence = confidence
         self.register_buffer("mean", torch.tensor(meta.mean_rgb).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor(meta.std_rgb).view(1, 3, 1, 1))
 
-    def forward(self, blob: torch.Tensor) -> torch.Tensor:
-        return self.model((blob - self.mean) / self.std).argmax(1).to(torch.uint8)
+    def forward(self, blob: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        logits = self.model((blob - self.mean) / self.std)
+        if not self.confidence:
+            return logits.argmax(1).to(torch.uint8)
+        best, ids = logits.max(1)
+        # The top probability is 1 / Σ exp(l − l_max): no softmax tensor is kept.
+        return ids.to(torch.uint8), 1.0 / torch.exp(logits - best.unsqueeze(1)).sum(1)
+
+
+def confidence_aware_risk(risk: np.ndarray, confidence: np.ndarray, min_confidence: float, unsure_level: int) -> np.ndarray:
+    """`risk`, raised to at least `unsure_level` wherever `confidence` is below `min_confidence`."""
+    return np.where(confidence < min_confidence, np.maximum(risk, np.uint8(unsure_level)), risk)
 
 
 def read_torch_file(path: str | Path, what: str = "model file") -> object:
@@ -124,13 +142,17 @@ def load_model(path: str | Path) -> tuple[Network, ModelMeta]:
     return model.eval(), meta
 
 
-def _traced(model: Network, meta: ModelMeta) -> torch.jit.ScriptModule:
+# A runner maps a blob to class ids and, where the graph has it, the winning class's probability.
+Runner = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray | None]]
+
+
+def _traced(model: Network, meta: ModelMeta, confidence: bool = False) -> torch.jit.ScriptModule:
     h, w = meta.input_hw
     with torch.inference_mode():
-        return torch.jit.freeze(torch.jit.trace(Classifier(model, meta).eval(), torch.zeros(1, 3, h, w)))
+        return torch.jit.freeze(torch.jit.trace(Classifier(model, meta, confidence).eval(), torch.zeros(1, 3, h, w)))
 
 
-def _open_torchscript(path: Path) -> tuple[Callable[[np.ndarray], np.ndarray], ModelMeta]:
+def _open_torchscript(path: Path) -> tuple[Runner, ModelMeta]:
     extra = {"meta.json": ""}
     try:
         module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
@@ -141,7 +163,7 @@ def _open_torchscript(path: Path) -> tuple[Callable[[np.ndarray], np.ndarray], M
     return _torch_runner(module), ModelMeta.from_dict(json.loads(extra["meta.json"]), str(path))
 
 
-def _open_onnx(path: Path, threads: int) -> tuple[Callable[[np.ndarray], np.ndarray], ModelMeta]:
+def _open_onnx(path: Path, threads: int) -> tuple[Runner, ModelMeta]:
     import onnxruntime
 
     options = onnxruntime.SessionOptions()
@@ -158,22 +180,32 @@ def _open_onnx(path: Path, threads: int) -> tuple[Callable[[np.ndarray], np.ndar
     if not meta_json:
         raise ModelError(f"{path}: ONNX without riskland metadata (export it with `riskland export`)")
     name = session.get_inputs()[0].name
-    return (lambda blob: session.run(None, {name: blob})[0]), ModelMeta.from_dict(json.loads(meta_json), str(path))
+
+    def run(blob: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        ids, *confidence = session.run(None, {name: blob})
+        return ids, confidence[0] if confidence else None
+
+    return run, ModelMeta.from_dict(json.loads(meta_json), str(path))
 
 
-def _torch_runner(module: torch.nn.Module) -> Callable[[np.ndarray], np.ndarray]:
-    def run(blob: np.ndarray) -> np.ndarray:
+def _torch_runner(module: torch.nn.Module) -> Runner:
+    def run(blob: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         with torch.inference_mode():
-            return module(torch.from_numpy(blob)).numpy()
+            out = module(torch.from_numpy(blob))
+        return (out[0].numpy(), out[1].numpy()) if isinstance(out, tuple) else (out.numpy(), None)
 
     return run
 
 
 class NetworkSegmenter:
     """Classes and risk for camera frames, from a riskland checkpoint (`.pt`, traced here unless
-    `trace` is off), TorchScript (`.ts`) or ONNX (`.onnx`, run by onnxruntime: the fastest)."""
+    `trace` is off), TorchScript (`.ts`) or ONNX (`.onnx`, run by onnxruntime: the fastest).
+    A `min_confidence` above 0 makes the risk confidence-aware (see the module's note)."""
 
-    def __init__(self, path: str | Path, risk_table: str | Path | None = None, threads: int = 2, trace: bool = True) -> None:
+    def __init__(
+        self, path: str | Path, risk_table: str | Path | None = None, threads: int = 2, trace: bool = True,
+        min_confidence: float = 0.0, unsure_level: int = 3,
+    ) -> None:
         torch.set_num_threads(threads)
         self.path = Path(path)
         if not self.path.is_file():
@@ -184,25 +216,48 @@ class NetworkSegmenter:
             self._run, self.meta = _open_torchscript(self.path)
         else:
             model, self.meta = load_model(self.path)
-            self._run = _torch_runner(_traced(model, self.meta) if trace else Classifier(model, self.meta))
+            want = min_confidence > 0
+            self._run = _torch_runner(_traced(model, self.meta, want) if trace else Classifier(model, self.meta, want))
         self.name = f"unet ({self.path.name})"
         self.lut = risk_lut(load_risk_table(risk_table))
+        self.min_confidence, self.unsure_level = min_confidence, unsure_level
+        if min_confidence > 0 and self._run(np.zeros((1, 3, *self.meta.input_hw), np.float32))[1] is None:
+            raise ModelError(
+                f"{self.path}: this export gives no confidence, so min_confidence {min_confidence} cannot be applied; "
+                "export the checkpoint again with `riskland export --with-confidence`"
+            )
 
     def ids(self, blob: np.ndarray) -> np.ndarray:
         """Class ids (N×h×w uint8) of a float32 RGB blob at the network's input size."""
-        return self._run(blob)
+        return self._run(blob)[0]
 
-    def classes(self, image_bgr: np.ndarray) -> np.ndarray:
-        """Class ids (uint8) at the frame's size."""
+    def _read(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         if image_bgr.ndim != 3 or image_bgr.shape[2] != 3 or image_bgr.dtype != np.uint8:
             raise ValueError(f"expected a BGR uint8 image, got {image_bgr.dtype} {image_bgr.shape}")
         h, w = self.meta.input_hw
         # One call resizes, scales to 0..1, swaps BGR to RGB and lays out NCHW (0.7 ms at 640×360).
-        blob = cv2.dnn.blobFromImage(image_bgr, 1.0 / 255.0, (w, h), swapRB=True)
-        return cv2.resize(self._run(blob)[0], image_bgr.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+        ids, confidence = self._run(cv2.dnn.blobFromImage(image_bgr, 1.0 / 255.0, (w, h), swapRB=True))
+        return ids[0], None if confidence is None else confidence[0]
+
+    def classes(self, image_bgr: np.ndarray) -> np.ndarray:
+        """Class ids (uint8) at the frame's size."""
+        return cv2.resize(self._read(image_bgr)[0], image_bgr.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+
+    def _risk(self, ids: np.ndarray, confidence: np.ndarray | None) -> np.ndarray:
+        risk = cv2.LUT(ids, self.lut)
+        if self.min_confidence > 0:
+            risk = confidence_aware_risk(risk, confidence, self.min_confidence, self.unsure_level)
+        return risk
+
+    def classes_and_risk(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Class ids and risk levels (both uint8) at the frame's size."""
+        ids, confidence = self._read(image_bgr)
+        size = image_bgr.shape[1::-1]
+        return cv2.resize(ids, size, interpolation=cv2.INTER_NEAREST), cv2.resize(self._risk(ids, confidence), size, interpolation=cv2.INTER_NEAREST)
 
     def risk_image(self, image_bgr: np.ndarray) -> np.ndarray:
-        return cv2.LUT(self.classes(image_bgr), self.lut)
+        """Risk levels (uint8) at the frame's size."""
+        return cv2.resize(self._risk(*self._read(image_bgr)), image_bgr.shape[1::-1], interpolation=cv2.INTER_NEAREST)
 
     def risk(self, view) -> np.ndarray:
         """The emulation loop's segmenter interface: risk of a scene view, from its pixels only.
@@ -214,22 +269,25 @@ class NetworkSegmenter:
         return risk
 
 
-def export_torchscript(model: Network, meta: ModelMeta, path: str | Path) -> None:
-    """The traced and frozen classifier graph, carrying the metadata as `meta.json`."""
-    torch.jit.save(_traced(model, meta), str(path), _extra_files={"meta.json": meta.to_json()})
+def export_torchscript(model: Network, meta: ModelMeta, path: str | Path, confidence: bool = False) -> None:
+    """The traced and frozen classifier graph (with the confidence output if asked), carrying the
+    metadata as `meta.json`."""
+    torch.jit.save(_traced(model, meta, confidence), str(path), _extra_files={"meta.json": meta.to_json()})
 
 
-def export_onnx(model: Network, meta: ModelMeta, path: str | Path) -> None:
-    """The classifier graph as ONNX (any batch size), carrying the metadata as `meta.json`."""
+def export_onnx(model: Network, meta: ModelMeta, path: str | Path, confidence: bool = False) -> None:
+    """The classifier graph as ONNX (any batch size; with the confidence output if asked),
+    carrying the metadata as `meta.json`."""
     import onnx
 
     h, w = meta.input_hw
+    outputs = ["ids", "confidence"] if confidence else ["ids"]
     with warnings.catch_warnings():
         # The TorchScript-based exporter needs nothing beyond torch; the new one needs onnxscript.
         warnings.simplefilter("ignore", DeprecationWarning)
         torch.onnx.export(
-            Classifier(model, meta).eval(), (torch.zeros(1, 3, h, w),), str(path), dynamo=False, opset_version=17,
-            input_names=["blob"], output_names=["ids"], dynamic_axes={"blob": {0: "n"}, "ids": {0: "n"}},
+            Classifier(model, meta, confidence).eval(), (torch.zeros(1, 3, h, w),), str(path), dynamo=False, opset_version=17,
+            input_names=["blob"], output_names=outputs, dynamic_axes={name: {0: "n"} for name in ["blob", *outputs]},
         )
     graph = onnx.load(str(path))
     graph.metadata_props.add(key="meta.json", value=meta.to_json())

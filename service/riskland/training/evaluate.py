@@ -1,6 +1,7 @@
 """Scores of a segmenter on labelled images: what landing depends on, not only mIoU.
 
-High-risk IoU compares pixels at risk ≥ γ_r, prediction against truth. Because calling
+High-risk IoU compares pixels at risk ≥ γ_r, prediction (the segmenter's own risk image, so
+confidence-aware risk counts) against truth (the risk table's level of the true class). Because calling
 everything dangerous scores well on it, the share of safe ground (classes the table rates at most 2,
 and below γ_r) flagged high is reported beside it, and the share of grass, the landing spot itself.
 Agent recall is the share of person, vehicle and bike pixels given a high risk, whatever class
@@ -46,23 +47,27 @@ def _windows(pair: LabelledImage, input_hw: tuple[int, int], gsd_m: float) -> li
 
 
 def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_level: int = 3, gsd_m: float = _EVAL_GSD_M) -> Scores:
-    """Scores over every pair, each seen by the network at `gsd_m` metres per input pixel."""
+    """Scores over every pair, each seen by the network at `gsd_m` metres per input pixel;
+    `risk_lut` rates the true classes."""
     n = len(Cls)
     confusion = np.zeros((n, n), np.int64)
+    flagged = np.zeros((n, 2), np.int64)  # true class × (predicted risk below γ_r, at or above)
     for pair in pairs:
         for rows, cols in _windows(pair, segmenter.meta.input_hw, gsd_m):
             truth = pair.labels[rows, cols]
-            pred = segmenter.classes(np.ascontiguousarray(pair.image[rows, cols]))
+            pred, risk = segmenter.classes_and_risk(np.ascontiguousarray(pair.image[rows, cols]))
             keep = truth != IGNORE
-            confusion += np.bincount(truth[keep].astype(np.int64) * n + pred[keep], minlength=n * n).reshape(n, n)
+            true_ids = truth[keep].astype(np.int64)
+            confusion += np.bincount(true_ids * n + pred[keep], minlength=n * n).reshape(n, n)
+            flagged += np.bincount(true_ids * 2 + (risk[keep] >= high_level), minlength=n * 2).reshape(n, 2)
     tp = np.diag(confusion).astype(float)
     union = confusion.sum(0) + confusion.sum(1) - tp
     present = confusion.sum(1) > 0
     iou = {Cls(i).name.lower(): float(tp[i] / union[i]) for i in range(n) if present[i]}
     level = risk_lut[:n].astype(int)
     high = level >= high_level
-    both = confusion[np.ix_(high, high)].sum()
-    either = confusion[high, :].sum() + confusion[:, high].sum() - both
+    both = flagged[high, 1].sum()
+    either = flagged[high].sum() + flagged[:, 1].sum() - both
     safe = level <= min(2, high_level - 1)
     vehicles = confusion[int(Cls.VEHICLE)].sum()
     agents = [int(Cls.PERSON), int(Cls.VEHICLE), int(Cls.BIKE)]
@@ -73,10 +78,10 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
         miou=float(np.mean(list(iou.values()))) if iou else 0.0,
         high_risk_iou=float(both / either) if either else 1.0,
         vehicle_recall=float(tp[int(Cls.VEHICLE)] / vehicles) if vehicles else None,
-        safe_flagged_high=float(confusion[np.ix_(safe, high)].sum() / max(confusion[safe].sum(), 1)),
+        safe_flagged_high=float(flagged[safe, 1].sum() / max(flagged[safe].sum(), 1)),
         pixels=int(confusion.sum()),
-        agent_recall=float(confusion[np.ix_(agents, high)].sum() / agent_pixels) if agent_pixels else None,
-        grass_flagged_high=float(confusion[int(Cls.GRASS), high].sum() / grass) if grass else None,
+        agent_recall=float(flagged[agents, 1].sum() / agent_pixels) if agent_pixels else None,
+        grass_flagged_high=float(flagged[int(Cls.GRASS), 1] / grass) if grass else None,
     )
 
 
