@@ -256,7 +256,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise RisklandError(f"--min-confidence: must be 0..1, got {args.min_confidence}")
     if not 0 <= args.unsure_level <= MAX_LEVEL:
         raise RisklandError(f"--unsure-level: must be 0..{MAX_LEVEL}, got {args.unsure_level}")
-    segmenter = NetworkSegmenter(args.model, args.risk_table, args.threads, min_confidence=args.min_confidence, unsure_level=args.unsure_level)
+    if args.teacher:
+        from riskland.training.teacher import TeacherSegmenter
+
+        if args.min_confidence:
+            raise RisklandError("evaluate: --min-confidence is for riskland models, not --teacher")
+        segmenter = TeacherSegmenter(args.model, args.risk_table, threads=args.threads)
+    else:
+        segmenter = NetworkSegmenter(args.model, args.risk_table, args.threads, min_confidence=args.min_confidence, unsure_level=args.unsure_level)
     trained_on = set(segmenter.meta.trained_on.split(" + "))
     sets: dict[str, list] = {}
     for pair in (load_real_pairs(args.real_pairs) if args.real_pairs else []) + _datasets("dataset", args.dataset):
@@ -494,6 +501,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--risk-table", help="class→risk TOML (default: the built-in table)")
     evaluate.add_argument("--min-confidence", type=float, default=0.0, metavar="P", help="confidence-aware risk: raise the risk where the top class probability is below P (default 0: off)")
     evaluate.add_argument("--unsure-level", type=int, default=3, metavar="L", help="the risk level given at least to unsure pixels (default 3)")
+    evaluate.add_argument("--teacher", action="store_true", help="MODEL is an ESPNetv2 Cityscapes state_dict (../shared/pretrained/espnetv2), scored through its Cityscapes→riskland mapping")
     evaluate.add_argument("--json", metavar="OUT.json", help="also write every score here")
     evaluate.add_argument("--threads", type=int, default=2)
     evaluate.set_defaults(func=_cmd_evaluate)
