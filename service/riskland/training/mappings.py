@@ -91,10 +91,13 @@ LOVEDA = IndexEncoding(
         ("water", _C.WATER), ("barren", _C.SOIL), ("forest", _C.TREE), ("agriculture", _C.GRASS),
     ),
 )
+# AeroScapes has no class for open ground but road: its "background" is mostly sidewalks and
+# plazas in the shared nadir frames, with some clutter. Mapped to UNKNOWN (risk 3), it taught
+# networks to flag paving, so it is ignored: it mixes risks.
 AEROSCAPES = IndexEncoding(
     "AeroScapes",
     (
-        ("background", _C.UNKNOWN), ("person", _C.PERSON), ("bike", _C.BIKE), ("car", _C.VEHICLE),
+        ("background", IGNORE), ("person", _C.PERSON), ("bike", _C.BIKE), ("car", _C.VEHICLE),
         ("drone", _C.OBSTACLE), ("boat", _C.VEHICLE), ("animal", _C.PERSON), ("obstacle", _C.OBSTACLE),
         ("construction", _C.BUILDING), ("vegetation", IGNORE), ("road", _C.PAVED), ("sky", IGNORE),
     ),
