@@ -6,18 +6,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from riskland.perception.classes import Cls
 from riskland.perception.segmenter import ModelError
 from riskland.training.mappings import IGNORE
 from riskland.training.teacher import (
     CITYSCAPES_CLASSES,
     CITYSCAPES_TO_RISKLAND,
+    WIDTHS,
     ESPNetv2Seg,
     load_teacher,
     teacher_probs,
     to_riskland,
-    width_scale,
 )
 
 WEIGHTS = Path(__file__).resolve().parents[2] / "shared" / "pretrained" / "espnetv2"
@@ -28,7 +27,7 @@ needs_weights = pytest.mark.skipif(not SMALL.is_file(), reason="../shared/pretra
 @needs_weights
 def test_the_half_width_weights_load_strictly_with_the_documented_size() -> None:
     model = load_teacher(SMALL)  # load_teacher loads with strict=True
-    assert width_scale(model) == 0.5
+    assert model.widths == WIDTHS[0.5]
     assert sum(p.numel() for p in model.parameters()) == 80342
     assert sum(p.numel() for p in model.base_net.parameters()) == 62354
     assert not model.training

@@ -250,12 +250,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from riskland.training.data import load_real_pairs
     from riskland.training.evaluate import evaluate, synthetic_validation
     from riskland.perception.segmenter import NetworkSegmenter
-    from riskland.risk.memory import MAX_LEVEL
 
-    if not 0 <= args.min_confidence <= 1:
-        raise RisklandError(f"--min-confidence: must be 0..1, got {args.min_confidence}")
-    if not 0 <= args.unsure_level <= MAX_LEVEL:
-        raise RisklandError(f"--unsure-level: must be 0..{MAX_LEVEL}, got {args.unsure_level}")
     if args.teacher:
         from riskland.training.teacher import TeacherSegmenter
 

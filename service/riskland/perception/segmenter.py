@@ -33,7 +33,7 @@ from riskland.errors import RisklandError
 from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
 from riskland.perception.lite_unet import LiteUNet
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
-from riskland.risk.memory import UNKNOWN
+from riskland.risk.memory import MAX_LEVEL, UNKNOWN
 
 MODEL_FORMAT = "riskland-unet/1"
 CLASS_NAMES = tuple(c.name.lower() for c in Cls)
@@ -197,6 +197,11 @@ def _torch_runner(module: torch.nn.Module) -> Runner:
     return run
 
 
+def _to_frame(labels: np.ndarray, image_bgr: np.ndarray) -> np.ndarray:
+    """Network-sized labels (ids or risk levels) at the frame's size, without blending values."""
+    return cv2.resize(labels, image_bgr.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+
+
 class NetworkSegmenter:
     """Classes and risk for camera frames, from a riskland checkpoint (`.pt`, traced here unless
     `trace` is off), TorchScript (`.ts`) or ONNX (`.onnx`, run by onnxruntime: the fastest).
@@ -206,6 +211,10 @@ class NetworkSegmenter:
         self, path: str | Path, risk_table: str | Path | None = None, threads: int = 2, trace: bool = True,
         min_confidence: float = 0.0, unsure_level: int = 3,
     ) -> None:
+        if not 0 <= min_confidence <= 1:
+            raise RisklandError(f"min_confidence: must be 0..1, got {min_confidence}")
+        if not 0 <= unsure_level <= MAX_LEVEL:
+            raise RisklandError(f"unsure_level: must be 0..{MAX_LEVEL}, got {unsure_level}")
         torch.set_num_threads(threads)
         self.path = Path(path)
         if not self.path.is_file():
@@ -241,7 +250,7 @@ class NetworkSegmenter:
 
     def classes(self, image_bgr: np.ndarray) -> np.ndarray:
         """Class ids (uint8) at the frame's size."""
-        return cv2.resize(self._read(image_bgr)[0], image_bgr.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+        return _to_frame(self._read(image_bgr)[0], image_bgr)
 
     def _risk(self, ids: np.ndarray, confidence: np.ndarray | None) -> np.ndarray:
         risk = cv2.LUT(ids, self.lut)
@@ -252,12 +261,11 @@ class NetworkSegmenter:
     def classes_and_risk(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Class ids and risk levels (both uint8) at the frame's size."""
         ids, confidence = self._read(image_bgr)
-        size = image_bgr.shape[1::-1]
-        return cv2.resize(ids, size, interpolation=cv2.INTER_NEAREST), cv2.resize(self._risk(ids, confidence), size, interpolation=cv2.INTER_NEAREST)
+        return _to_frame(ids, image_bgr), _to_frame(self._risk(ids, confidence), image_bgr)
 
     def risk_image(self, image_bgr: np.ndarray) -> np.ndarray:
         """Risk levels (uint8) at the frame's size."""
-        return cv2.resize(self._risk(*self._read(image_bgr)), image_bgr.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+        return _to_frame(self._risk(*self._read(image_bgr)), image_bgr)
 
     def risk(self, view) -> np.ndarray:
         """The emulation loop's segmenter interface: risk of a scene view, from its pixels only.

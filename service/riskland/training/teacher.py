@@ -345,11 +345,6 @@ def load_teacher(path: str | Path) -> ESPNetv2Seg:
     return model.eval()
 
 
-def width_scale(model: ESPNetv2Seg) -> float | None:
-    """The width scale s whose encoder widths the model has, or None for an unlisted one."""
-    return next((s for s, w in WIDTHS.items() if w == model.widths), None)
-
-
 def teacher_probs(model: nn.Module, image_bgr: np.ndarray, width: int | None = None, threads: int | None = None) -> np.ndarray:
     """Class probabilities (20×H×W float32) at the image's own size.
 
