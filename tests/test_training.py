@@ -215,3 +215,15 @@ def test_a_mask_of_the_wrong_kind_names_its_file(tmp_path: Path) -> None:
     cv2.imwrite(str(tmp_path / "masks" / "a.png"), np.full((8, 8, 3), (0, 1, 2), np.uint8))  # colour, not ids
     with pytest.raises(RisklandError, match=r"a\.png.*one class id per pixel"):
         load_image_mask_folder(tmp_path, "isprs", 0.05)
+
+
+def test_each_source_is_drawn_alike_however_many_images_it_has() -> None:
+    one = [LabelledImage("crop/a", np.zeros((200, 200, 3), np.uint8), np.full((200, 200), Cls.GRASS, np.uint8), 0.05)]
+    chips = [LabelledImage(f"chips/{i}", np.zeros((200, 200, 3), np.uint8), np.full((200, 200), Cls.TREE, np.uint8), 0.05) for i in range(40)]
+    spec = SampleSpec(input_hw=(32, 48))
+    by_source = samples(one + chips, None, spec, seed=5)
+    assert 0.42 < np.mean([next(by_source)[1][0, 0] == Cls.GRASS for _ in range(400)]) < 0.58
+    by_image = samples(one + chips, None, spec, seed=5, balance="image")
+    assert np.mean([next(by_image)[1][0, 0] == Cls.GRASS for _ in range(400)]) < 0.07  # 1 in 41
+    with pytest.raises(RisklandError, match="balance"):
+        next(samples(one, None, spec, seed=5, balance="pool"))

@@ -177,7 +177,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     config = TrainConfig(
         steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads, real_share=args.real_share,
         paste_share=args.paste_share, woods=args.woods, street_trees=args.street_trees, init=args.init or "",
-        extra_share=args.extra_share if extra else 0.0, encoder=args.encoder,
+        extra_share=args.extra_share if extra else 0.0, encoder=args.encoder, balance=args.balance,
         **({"widths": tuple(args.widths)} if args.widths else {}),
         **({"input_hw": tuple(args.input_hw)} if args.input_hw else {}),
     )
@@ -462,6 +462,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="scratch: the U-Net from random weights; efficientnet-lite0: ImageNet EfficientNet-Lite0 cut at stride 16 (needs the train extra)",
     )
     train.add_argument("--real-share", type=float, default=0.5, help="share of samples from real images (default 0.5)")
+    train.add_argument(
+        "--balance", choices=("source", "image"), default="source",
+        help="how real images are drawn: each source (potsdam, semantic_drone, ...) as often as any other (default), "
+        "or each image alike, as runs before this option did",
+    )
     train.add_argument("--paste-share", type=float, default=0.5, help="share of samples given real vehicles cut from the real pairs (default 0.5; 0 for none)")
     train.add_argument("--woods", type=float, default=0.3, help="share of the synthetic scenes' lawn lots grown over with trees (default 0.3)")
     train.add_argument("--street-trees", type=float, default=0.5, help="chance of a street tree at each sidewalk slot of the synthetic scenes (default 0.5)")

@@ -299,6 +299,19 @@ def augment(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
+BALANCES = ("source", "image")
+
+
+def _by_source(images: list[LabelledImage], balance: str) -> list[list[LabelledImage]]:
+    """The images as the groups a draw picks from uniformly: one per source, or one of all."""
+    if balance == "image" or not images:
+        return [images]
+    groups: dict[str, list[LabelledImage]] = {}
+    for image in images:
+        groups.setdefault(image.name.split("/")[0], []).append(image)
+    return list(groups.values())
+
+
 def samples(
     real: list[LabelledImage],
     synthetic: SyntheticViews | None,
@@ -309,19 +322,28 @@ def samples(
     paste_share: float = 0.5,
     extra: list[LabelledImage] | None = None,
     extra_share: float = 0.0,
+    balance: str = "source",
 ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """An endless, seeded stream of augmented samples, `real_share` of them from real images and
     `paste_share` of them with up to six real `cutouts` pasted in. Of the real samples,
     `extra_share` come from the `extra` images (such as pseudo-labelled ones), so that many of
-    them cannot crowd out a few labelled pairs."""
+    them cannot crowd out a few labelled pairs. With `balance="source"` each source (the first
+    part of an image's name: potsdam, semantic_drone, ...) is drawn as often as any other, then an
+    image within it; with "image" every image is drawn alike, so a source of hundreds of chips
+    crowds out one of a single crop."""
+    if balance not in BALANCES:
+        raise RisklandError(f"balance: expected one of {', '.join(BALANCES)}, got {balance!r}")
     rng = np.random.default_rng(seed)
     if not real and not extra and synthetic is None:
         raise RisklandError("no training data: give real pairs, a dataset, or the synthetic generator")
+    pools = {"real": _by_source(real or [], balance), "extra": _by_source(extra or [], balance)}
     while True:
         gsd = _gsd_sample(rng, spec)
         if (real or extra) and (synthetic is None or rng.random() < real_share):
-            pool = extra if extra and (not real or rng.random() < extra_share) else real
-            image, labels = real_sample(pool[int(rng.integers(len(pool)))], spec, rng, gsd)  # type: ignore[index]
+            groups = pools["extra"] if extra and (not real or rng.random() < extra_share) else pools["real"]
+            # A single group draws nothing, so balance="image" replays the streams of earlier runs.
+            group = groups[int(rng.integers(len(groups)))] if len(groups) > 1 else groups[0]
+            image, labels = real_sample(group[int(rng.integers(len(group)))], spec, rng, gsd)
         else:
             image, labels = synthetic.sample(rng, gsd)  # type: ignore[union-attr]
         if cutouts and rng.random() < paste_share:

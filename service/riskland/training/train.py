@@ -53,6 +53,7 @@ class TrainConfig:
     init: str = ""  # weights from `riskland pretrain` to start from (all but the head)
     encoder: str = "scratch"  # or "efficientnet-lite0", started from ImageNet (`training/imagenet.py`)
     extra_share: float = 0.0  # of the real samples, drawn from the `extra` images
+    balance: str = "source"  # how real images are drawn: each source alike, or each image alike
 
 
 def to_tensors(pairs: list[tuple[np.ndarray, np.ndarray]], meta: ModelMeta) -> tuple[torch.Tensor, torch.Tensor]:
@@ -110,7 +111,7 @@ def train(
     # The data stream is re-seeded from the step, so a resumed run sees fresh samples.
     synthetic_views = SyntheticViews(spec, seed=config.seed, woods=config.woods, street_trees=config.street_trees) if synthetic else None
     stream = samples(real, synthetic_views, spec, config.seed * 100003 + start, config.real_share, cut_objects(real), config.paste_share,
-        extra, config.extra_share)
+        extra, config.extra_share, config.balance)
     model.train()
     bar = tqdm(range(start, config.steps), desc="training", unit="step", initial=start, total=config.steps, disable=not progress)
     for step in bar:
