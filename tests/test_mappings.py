@@ -50,10 +50,11 @@ def test_mappings_keep_the_risks_that_matter() -> None:
                 assert risk[Cls(target)] == 0, (encoding.name, name)
 
 
-def test_a_catch_all_class_that_holds_open_ground_is_ignored_not_feared() -> None:
-    """AeroScapes' background is mostly sidewalks and plazas: as UNKNOWN (risk 3) it would teach
-    that paving is dangerous."""
-    assert dict(ENCODINGS["aeroscapes"].classes)["background"] == IGNORE
+@pytest.mark.parametrize("encoding", ["aeroscapes", "loveda"])
+def test_a_catch_all_class_that_holds_open_ground_is_ignored_not_feared(encoding: str) -> None:
+    """AeroScapes' background is mostly sidewalks and plazas, LoveDA's mostly dirt tracks and
+    farmyards: as UNKNOWN (risk 3) they would teach that open ground is dangerous."""
+    assert dict(ENCODINGS[encoding].classes)["background"] == IGNORE
 
 
 def test_a_mask_of_the_wrong_shape_is_refused() -> None:

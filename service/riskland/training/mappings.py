@@ -84,10 +84,13 @@ ISPRS = IndexEncoding(
         ("tree", _C.TREE), ("car", _C.VEHICLE), ("clutter", _C.OBSTACLE),
     ),
 )
+# LoveDA's "background" is whatever is not one of its six classes; in the shared rural tiles it
+# is mostly dirt tracks, embankments and farmyards, with some field. As UNKNOWN (risk 3) it
+# taught networks to flag open ground, as AeroScapes' did, so it is ignored too.
 LOVEDA = IndexEncoding(
     "LoveDA",
     (
-        ("no-data", IGNORE), ("background", _C.UNKNOWN), ("building", _C.BUILDING), ("road", _C.PAVED),
+        ("no-data", IGNORE), ("background", IGNORE), ("building", _C.BUILDING), ("road", _C.PAVED),
         ("water", _C.WATER), ("barren", _C.SOIL), ("forest", _C.TREE), ("agriculture", _C.GRASS),
     ),
 )
