@@ -208,7 +208,11 @@ class Daemon:
         self.notifier.stopping(f"stopping ({self._stop_reason or 'stop'}) in {self.lander.state.value}")
         for task in self._tasks:
             task.cancel()
-        await asyncio.gather(*self._tasks, return_exceptions=True)
+        if self._tasks:
+            # Bounded, so that a task that will not stop cannot keep the hand-back from happening.
+            _, pending = await asyncio.wait(self._tasks, timeout=2.0)
+            for task in pending:
+                log.error("task %s did not stop within 2 s of its cancel; handing back regardless", task.get_name())
         self._watchdog.stop()
         state = self.lander.state
         if state in CONTROLLING and self.commander is not None:
@@ -374,8 +378,12 @@ class Daemon:
     @staticmethod
     async def _sleep(seconds: float, wake: asyncio.Event) -> bool:
         """Sleep, or less if `wake` is set meanwhile; whether it was."""
-        with contextlib.suppress(asyncio.TimeoutError):
-            await asyncio.wait_for(wake.wait(), max(seconds, 0.0))
+        # Not asyncio.wait_for: on Python 3.11 it returns instead of raising when the task is
+        # cancelled just as `wake` is set (CPython gh-86296), and a loop that swallowed its
+        # cancel kept the daemon from handing back on SIGTERM.
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(max(seconds, 0.0)):
+                await wake.wait()
         return wake.is_set()
 
     def _perceive(self, t: float, latest: Telemetry | None, history: PoseHistory) -> tuple[RiskFrame, np.ndarray] | None:
