@@ -181,7 +181,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         **({"widths": tuple(args.widths)} if args.widths else {}),
         **({"input_hw": tuple(args.input_hw)} if args.input_hw else {}),
     )
-    names = sorted({p.name.split("/")[0] for p in real + extra})
+    names = sorted({p.source for p in real + extra})
     trained_on = " + ".join((["synthetic"] if not args.no_synthetic else []) + names)
     losses = train(config, args.out, real, synthetic=not args.no_synthetic, resume=args.resume, trained_on=trained_on, extra=extra)
     print(f"loss {sum(losses[:20]) / min(20, len(losses)):.3f} -> {sum(losses[-20:]) / min(20, len(losses)):.3f}; wrote {args.out}/model.pt")
@@ -262,7 +262,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     trained_on = set(segmenter.meta.trained_on.split(" + "))
     sets: dict[str, list] = {}
     for pair in (load_real_pairs(args.real_pairs) if args.real_pairs else []) + _datasets("dataset", args.dataset):
-        sets.setdefault(pair.name.split("/")[0], []).append(pair)
+        sets.setdefault(pair.source, []).append(pair)
     if args.synthetic:
         sets["synthetic"] = synthetic_validation(args.synthetic)
     if not sets:

@@ -35,6 +35,11 @@ class LabelledImage:
     labels: np.ndarray  # riskland ids or IGNORE
     metres_per_pixel: float
 
+    @property
+    def source(self) -> str:
+        """The dataset it came from: the first part of its name (potsdam, semantic_drone, ...)."""
+        return self.name.split("/")[0]
+
 
 def _natural_from_irrg(image: np.ndarray) -> np.ndarray:
     """Near-natural colour from IR-R-G false colour (stored as B=G, G=R, R=IR): drop the infrared,
@@ -308,7 +313,7 @@ def _by_source(images: list[LabelledImage], balance: str) -> list[list[LabelledI
         return [images]
     groups: dict[str, list[LabelledImage]] = {}
     for image in images:
-        groups.setdefault(image.name.split("/")[0], []).append(image)
+        groups.setdefault(image.source, []).append(image)
     return list(groups.values())
 
 
@@ -327,8 +332,8 @@ def samples(
     """An endless, seeded stream of augmented samples, `real_share` of them from real images and
     `paste_share` of them with up to six real `cutouts` pasted in. Of the real samples,
     `extra_share` come from the `extra` images (such as pseudo-labelled ones), so that many of
-    them cannot crowd out a few labelled pairs. With `balance="source"` each source (the first
-    part of an image's name: potsdam, semantic_drone, ...) is drawn as often as any other, then an
+    them cannot crowd out a few labelled pairs. With `balance="source"` each source
+    (`LabelledImage.source`) is drawn as often as any other, then an
     image within it; with "image" every image is drawn alike, so a source of hundreds of chips
     crowds out one of a single crop."""
     if balance not in BALANCES:
@@ -336,11 +341,11 @@ def samples(
     rng = np.random.default_rng(seed)
     if not real and not extra and synthetic is None:
         raise RisklandError("no training data: give real pairs, a dataset, or the synthetic generator")
-    pools = {"real": _by_source(real or [], balance), "extra": _by_source(extra or [], balance)}
+    real_groups, extra_groups = _by_source(real or [], balance), _by_source(extra or [], balance)
     while True:
         gsd = _gsd_sample(rng, spec)
         if (real or extra) and (synthetic is None or rng.random() < real_share):
-            groups = pools["extra"] if extra and (not real or rng.random() < extra_share) else pools["real"]
+            groups = extra_groups if extra and (not real or rng.random() < extra_share) else real_groups
             # A single group draws nothing, so balance="image" replays the streams of earlier runs.
             group = groups[int(rng.integers(len(groups)))] if len(groups) > 1 else groups[0]
             image, labels = real_sample(group[int(rng.integers(len(group)))], spec, rng, gsd)
