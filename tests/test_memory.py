@@ -38,16 +38,60 @@ def risk_images(draw: st.DrawFn) -> np.ndarray:
     return image
 
 
-@given(st.lists(st.tuples(nearby_poses(), risk_images()), min_size=1, max_size=6))
-def test_memory_never_decreases(updates: list[tuple[Pose, np.ndarray]]) -> None:
-    memory = RiskMemory(MemoryConfig(resolution_m=0.2, size_cells=1024))
-    for pose, risk in updates:
-        corners = memory.grid.to_cell(CAMERA.footprint(pose))
-        assume(corners.min() >= 0 and corners.max() < memory.size_cells - 1)  # a view past the edge scrolls the grid
-        before = memory.cells.copy()
-        result = memory.update(CAMERA, pose, risk)
+def _seen_alone(pose: Pose, risk: np.ndarray) -> np.ndarray:
+    """What one frame writes into an empty memory: the frame's levels (encoded) where it sees ground."""
+    fresh = RiskMemory(MemoryConfig(resolution_m=0.2, size_cells=1024))
+    fresh.update(CAMERA, pose, risk, 0.0)
+    return fresh.cells.copy()
+
+
+def _inside_the_window(memory: RiskMemory, pose: Pose) -> bool:
+    corners = memory.grid.to_cell(CAMERA.footprint(pose))
+    return bool(corners.min() >= 0 and corners.max() < memory.size_cells - 1)  # a view past the edge scrolls the grid
+
+
+@given(st.lists(st.tuples(nearby_poses(), risk_images()), min_size=1, max_size=6), st.sampled_from([0.0, 2.0]))
+def test_within_the_hold_the_memory_is_the_papers_maximum(updates: list[tuple[Pose, np.ndarray]], hold_s: float) -> None:
+    # Frames 0.3 s apart, all within a 2 s hold; with the hold off (0) any gap would do.
+    memory = RiskMemory(MemoryConfig(resolution_m=0.2, size_cells=1024, hold_s=hold_s))
+    for k, (pose, risk) in enumerate(updates):
+        assume(_inside_the_window(memory, pose))
+        expected = np.maximum(memory.cells, _seen_alone(pose, risk))
+        result = memory.update(CAMERA, pose, risk, 0.3 * k if hold_s else 100.0 * k)
         assert result.accepted and not result.scrolled
-        assert (memory.cells >= before).all()
+        assert (memory.cells == expected).all()
+
+
+@given(st.lists(st.tuples(nearby_poses(), risk_images(), st.floats(0.0, 5.0)), min_size=1, max_size=6))
+def test_a_stale_level_gives_way_to_the_view_and_unseen_ground_keeps_its_level(updates: list[tuple[Pose, np.ndarray, float]]) -> None:
+    memory = RiskMemory(MemoryConfig(resolution_m=0.2, size_cells=1024, hold_s=2.0))
+    t = 0.0
+    for pose, risk, gap in updates:
+        assume(_inside_the_window(memory, pose))
+        t += gap
+        before, seen = memory.cells.copy(), _seen_alone(pose, risk)
+        in_view = seen > 0
+        memory.update(CAMERA, pose, risk, t)
+        assert (memory.cells[~in_view] == before[~in_view]).all()  # out of view: as it was
+        assert (memory.cells[in_view] >= seen[in_view]).all()  # never below what the camera sees now
+        assert (memory.cells <= np.maximum(before, seen)).all()  # and never above what anything saw
+        if gap > 2.0:  # every level in view was last seen over the hold ago
+            assert (memory.cells[in_view] == seen[in_view]).all()
+
+
+def test_a_walking_person_leaves_no_trail_once_the_hold_has_passed() -> None:
+    pose = Pose.at(0, 0, 20)
+    person = np.zeros((360, 640), np.uint8)
+    person[170:190, 200:210] = 4  # 0.6 m of person, left of the point below
+    hazard_ne = tuple(CAMERA.image_to_ground(pose, np.array([205.0, 180.0])))
+    for hold_s, still_there in [(2.0, False), (0.0, True)]:
+        memory = RiskMemory(MemoryConfig(hold_s=hold_s))
+        memory.update(CAMERA, pose, person, 0.0)
+        moved_on = np.roll(person, 200, axis=1)  # 6 m on, clear ground where it stood
+        memory.update(CAMERA, pose, moved_on, 1.0)
+        assert memory.level_at(hazard_ne) == 4  # within the hold: a missed detection, as far as we know
+        memory.update(CAMERA, pose, moved_on, 2.5)
+        assert (memory.level_at(hazard_ne) == 4) is still_there
 
 
 _HAZARD_RASTER = np.zeros((1500, 1500), np.uint8)
@@ -71,11 +115,12 @@ def test_a_hazard_out_of_view_is_remembered_from_another_pose(
     assume(margin <= u0 <= CAMERA.width_px - 1 - margin and margin <= v0 <= CAMERA.height_px - 1 - margin)
     field, grid = _hazard_field(hazard)
     memory = RiskMemory(MemoryConfig(resolution_m=0.1, size_cells=2048), centre_ne=hazard)
-    assert memory.update(CAMERA, first, render_from_ground(field, grid, CAMERA, first)).accepted
+    assert memory.update(CAMERA, first, render_from_ground(field, grid, CAMERA, first), 0.0).accepted
 
     # Fly away: 50 m east the hazard is far out of view; that ground is all safe.
     away = Pose(hazard[0], hazard[1] + 50.0, -20.0)
-    assert memory.update(CAMERA, away, render_from_ground(field, grid, CAMERA, away)).accepted
+    # Long after the hold: a hazard out of view does not expire, only one seen clear does.
+    assert memory.update(CAMERA, away, render_from_ground(field, grid, CAMERA, away), 60.0).accepted
     assert not (render_from_ground(field, grid, CAMERA, away) == 4).any()
 
     # Come back from another altitude and heading: without a new frame, the view shows it.
@@ -91,14 +136,14 @@ def test_unseen_ground_reads_unknown_and_can_be_read_as_a_risk_level() -> None:
     pose = Pose.at(0, 0, 20)
     assert (memory.local_view(CAMERA, pose) == UNKNOWN).all()
     assert (memory.local_view(CAMERA, pose, unknown_as=4) == 4).all()
-    memory.update(CAMERA, pose, np.zeros((360, 640), np.uint8))
+    memory.update(CAMERA, pose, np.zeros((360, 640), np.uint8), 0.0)
     view = memory.local_view(CAMERA, Pose.at(0, 30, 20), unknown_as=4)
     assert set(np.unique(view)) == {0, 4}  # the seen half is safe, the unseen half is not
 
 
 def test_reset_forgets_everything() -> None:
     memory = RiskMemory(MemoryConfig())
-    memory.update(CAMERA, Pose.at(0, 0, 20), np.full((360, 640), 3, np.uint8))
+    memory.update(CAMERA, Pose.at(0, 0, 20), np.full((360, 640), 3, np.uint8), 0.0)
     assert memory.level_at((0.0, 0.0)) == 3
     memory.reset((50.0, 50.0))
     assert memory.level_at((0.0, 0.0)) == UNKNOWN
@@ -108,10 +153,10 @@ def test_reset_forgets_everything() -> None:
 def test_memory_stays_bounded_on_a_long_flight_and_forgets_far_ground() -> None:
     memory = RiskMemory(MemoryConfig(resolution_m=0.1, size_cells=512))  # a 51 m window
     hazard = np.full((360, 640), 4, np.uint8)
-    memory.update(CAMERA, Pose.at(0, 0, 10), hazard)
+    memory.update(CAMERA, Pose.at(0, 0, 10), hazard, 0.0)
     scrolled = False
     for east in range(10, 1001, 10):
-        result = memory.update(CAMERA, Pose.at(0, east, 10), np.ones((360, 640), np.uint8))
+        result = memory.update(CAMERA, Pose.at(0, east, 10), np.ones((360, 640), np.uint8), east / 10)
         scrolled |= result.scrolled
     assert scrolled
     assert memory.cells.shape == (512, 512)
@@ -120,13 +165,19 @@ def test_memory_stays_bounded_on_a_long_flight_and_forgets_far_ground() -> None:
 
 
 def test_scrolling_keeps_what_stays_in_the_window() -> None:
-    memory = RiskMemory(MemoryConfig(resolution_m=0.1, size_cells=512))
+    memory = RiskMemory(MemoryConfig(resolution_m=0.1, size_cells=512, hold_s=2.0))
     risk = np.zeros((360, 640), np.uint8)
     risk[170:190, 310:330] = 4  # a hazard below the vehicle
-    memory.update(CAMERA, Pose.at(0, 0, 10), risk)
-    result = memory.update(CAMERA, Pose.at(0, 22, 10), np.zeros((360, 640), np.uint8))
+    memory.update(CAMERA, Pose.at(0, 0, 10), risk, 0.0)
+    result = memory.update(CAMERA, Pose.at(0, 22, 10), np.zeros((360, 640), np.uint8), 1.0)
     assert result.scrolled
     assert memory.level_at((0.0, 0.0)) == 4
+    # Each cell's age moves with it: back over the hazard within its hold, clear ground does not
+    # lower it yet; after the hold it does.
+    memory.update(CAMERA, Pose.at(0, 0, 10), np.zeros((360, 640), np.uint8), 1.5)
+    assert memory.level_at((0.0, 0.0)) == 4
+    memory.update(CAMERA, Pose.at(0, 0, 10), np.zeros((360, 640), np.uint8), 2.5)
+    assert memory.level_at((0.0, 0.0)) == 0
 
 
 def test_a_hazard_smaller_than_a_cell_is_not_lost_when_the_image_is_finer() -> None:
@@ -137,7 +188,7 @@ def test_a_hazard_smaller_than_a_cell_is_not_lost_when_the_image_is_finer() -> N
         risk = np.zeros((360, 640), np.uint8)
         risk[v, u] = 4
         memory.reset()
-        memory.update(CAMERA, pose, risk)
+        memory.update(CAMERA, pose, risk, 0.0)
         assert memory.level_at(tuple(CAMERA.image_to_ground(pose, np.array([u, v], float)))) == 4
 
 
@@ -151,10 +202,10 @@ def test_a_hazard_smaller_than_a_cell_is_not_lost_when_the_image_is_finer() -> N
 )
 def test_a_bad_risk_image_is_refused_and_changes_nothing(risk: np.ndarray, message: str) -> None:
     memory = RiskMemory(MemoryConfig())
-    memory.update(CAMERA, Pose.at(0, 0, 20), np.ones((360, 640), np.uint8))
+    memory.update(CAMERA, Pose.at(0, 0, 20), np.ones((360, 640), np.uint8), 0.0)
     before = memory.cells.copy()
     with pytest.raises(InvalidInputError, match=message):
-        memory.update(CAMERA, Pose.at(0, 0, 20), risk)
+        memory.update(CAMERA, Pose.at(0, 0, 20), risk, 0.0)
     assert (memory.cells == before).all()
 
 
@@ -168,13 +219,13 @@ def test_a_non_finite_pose_never_reaches_the_memory(bad: float) -> None:
     for name, value in dict(north_m=0.0, east_m=0.0, down_m=-20.0, roll_rad=bad, pitch_rad=0.0, yaw_rad=0.0).items():
         object.__setattr__(smuggled, name, value)
     with pytest.raises(InvalidInputError, match="pose.roll_rad"):
-        memory.update(CAMERA, smuggled, np.full((360, 640), 4, np.uint8))
+        memory.update(CAMERA, smuggled, np.full((360, 640), 4, np.uint8), 0.0)
     assert not memory.cells.any()
 
 
 def test_a_view_reaching_the_horizon_is_not_folded_into_the_map() -> None:
     memory = RiskMemory(MemoryConfig())
-    result = memory.update(CAMERA, Pose(0, 0, -20, 0.0, math.radians(70), 0.0), np.full((360, 640), 4, np.uint8))
+    result = memory.update(CAMERA, Pose(0, 0, -20, 0.0, math.radians(70), 0.0), np.full((360, 640), 4, np.uint8), 0.0)
     assert not result.accepted and "horizon" in result.reason
     assert not memory.cells.any()
 
@@ -182,12 +233,12 @@ def test_a_view_reaching_the_horizon_is_not_folded_into_the_map() -> None:
 def test_pixels_that_show_no_ground_leave_the_map_as_it_was() -> None:
     memory = RiskMemory(MemoryConfig())
     pose = Pose.at(0, 0, 20)
-    memory.update(CAMERA, pose, np.full((360, 640), 2, np.uint8))
+    memory.update(CAMERA, pose, np.full((360, 640), 2, np.uint8), 0.0)
     risk = np.full((360, 640), UNKNOWN, np.uint8)
     risk[:, 320:] = 4  # the right half shows a hazard, the left half nothing at all
-    memory.update(CAMERA, pose, risk)
+    memory.update(CAMERA, pose, risk, 0.0)
     view = memory.local_view(CAMERA, pose)
     assert (view[:, 10:300] == 2).all() and (view[:, 340:] == 4).all()
     fresh = RiskMemory(MemoryConfig())
-    fresh.update(CAMERA, pose, risk)
+    fresh.update(CAMERA, pose, risk, 0.0)
     assert (fresh.local_view(CAMERA, pose)[:, 10:300] == UNKNOWN).all()

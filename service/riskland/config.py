@@ -68,9 +68,15 @@ class MemoryConfig:
     resolution_m: float = param(0.1, "Ground size of one cell of the global risk map.", lo=0.01, hi=2.0)
     size_cells: int = param(
         2048,
-        "Side of the square scrolling window, in cells; bounds memory to size_cells² bytes.",
+        "Side of the square scrolling window, in cells; bounds memory to 5·size_cells² bytes (a level and a time per cell).",
         lo=64,
         hi=16384,
+    )
+    hold_s: float = param(
+        0.0,
+        "How long a remembered level holds against a lower one the camera sees now, after it was last seen; "
+        "0 turns expiry off: the paper's pure maximum, under which walking people leave permanent trails and one misread frame raises ground for good.",
+        lo=0.0,
     )
 
 

@@ -312,7 +312,7 @@ class Lander:
         if frame is None:
             return
         try:
-            update = self.pipeline.warm(frame.risk, frame.pose)
+            update = self.pipeline.warm(frame.risk, frame.pose, frame.t)
         except InvalidInputError as err:
             rejected.append(f"frame: {err}")
         else:

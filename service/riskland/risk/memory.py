@@ -1,10 +1,19 @@
-"""The global risk memory: R_global(x) = max(R_global_prev(x), R_k(x)) on a ground-fixed grid.
+"""The global risk memory: R_global(x) = max(R_global_prev(x), R_k(x)) on a ground-fixed grid,
+with hazards that expire once the camera has not seen them for `hold_s`.
 
 Cells store `level + 1`, so 0 means "never seen". With that encoding the paper's update is a
 plain pixel-wise maximum: any observation beats "unknown", and a hazard, once seen, is never
-lowered. The grid is a square window of `size_cells` that scrolls (by whole cells, so it stays
-aligned) when the camera footprint leaves it; memory is bounded by `size_cells²` bytes, and
-ground that scrolls out is forgotten, which on a long flight is ground far behind the vehicle.
+lowered. Beyond the paper, each cell also keeps when its level was last seen (at that level or
+higher). Where the camera now sees a lower level and the stored one has gone unseen for longer
+than `hold_s`, the cell takes what the camera sees. A pure maximum ratchets: every pedestrian
+leaves a permanent trail, and every frame in which the network misreads a lawn as paving raises
+it for good, so the longer a search hovers, the less safe ground it has. A hazard the network
+misses for a frame or two still holds, and ground out of view keeps its maximum. `hold_s` = 0
+turns expiry off: the paper's memory.
+
+The grid is a square window of `size_cells` that scrolls (by whole cells, so it stays aligned)
+when the camera footprint leaves it; memory is bounded by 5·`size_cells²` bytes, and ground
+that scrolls out is forgotten, which on a long flight is ground far behind the vehicle.
 """
 
 from __future__ import annotations
@@ -67,12 +76,15 @@ def check_risk_image(camera: CameraModel, risk: np.ndarray) -> None:
 
 
 class RiskMemory:
-    """Ground-fixed, bounded, max-accumulating risk map."""
+    """Ground-fixed, bounded, max-accumulating risk map whose unseen hazards expire."""
 
     def __init__(self, config: MemoryConfig, centre_ne: tuple[float, float] = (0.0, 0.0)) -> None:
         self.resolution_m = config.resolution_m
         self.size_cells = config.size_cells
+        self.hold_s = config.hold_s
         self._cells = np.zeros((self.size_cells, self.size_cells), np.uint8)
+        # When each cell's level was last seen, at that level or above.
+        self._seen_t = np.full((self.size_cells, self.size_cells), -np.inf, np.float32)
         self.grid = self._grid_centred_on(centre_ne)
 
     def _grid_centred_on(self, centre_ne: tuple[float, float]) -> GroundGrid:
@@ -82,6 +94,7 @@ class RiskMemory:
     def reset(self, centre_ne: tuple[float, float] = (0.0, 0.0)) -> None:
         """Forget everything (the emergency begins, t = 0) and centre the window."""
         self._cells.fill(0)
+        self._seen_t.fill(-np.inf)
         self.grid = self._grid_centred_on(centre_ne)
 
     @property
@@ -108,14 +121,19 @@ class RiskMemory:
         target = self._grid_centred_on((float(centre_ne[0]), float(centre_ne[1])))
         shift_col = round((target.east0_m - self.grid.east0_m) / self.resolution_m)
         shift_row = round((self.grid.north0_m - target.north0_m) / self.resolution_m)
-        moved = np.zeros_like(self._cells)
         n = self.size_cells
         src_r0, src_c0 = max(0, shift_row), max(0, shift_col)
         dst_r0, dst_c0 = max(0, -shift_row), max(0, -shift_col)
         rows, cols = n - abs(shift_row), n - abs(shift_col)
-        if rows > 0 and cols > 0:
-            moved[dst_r0 : dst_r0 + rows, dst_c0 : dst_c0 + cols] = self._cells[src_r0 : src_r0 + rows, src_c0 : src_c0 + cols]
-        self._cells = moved
+
+        def shifted(layer: np.ndarray, empty: float) -> np.ndarray:
+            moved = np.full_like(layer, empty)
+            if rows > 0 and cols > 0:
+                moved[dst_r0 : dst_r0 + rows, dst_c0 : dst_c0 + cols] = layer[src_r0 : src_r0 + rows, src_c0 : src_c0 + cols]
+            return moved
+
+        self._cells = shifted(self._cells, 0)
+        self._seen_t = shifted(self._seen_t, -np.inf)
         # Whole-cell shift keeps old and new cells on the same lattice.
         self.grid = GroundGrid(
             self.grid.north0_m - shift_row * self.resolution_m,
@@ -123,9 +141,9 @@ class RiskMemory:
             self.resolution_m,
         )
 
-    def update(self, camera: CameraModel, pose: Pose, risk: np.ndarray) -> MemoryUpdate:
+    def update(self, camera: CameraModel, pose: Pose, risk: np.ndarray, t: float) -> MemoryUpdate:
         """Fold one risk image (uint8 levels 0..4, or UNKNOWN where no ground was seen; the
-        camera's size) seen from `pose` in."""
+        camera's size) seen from `pose` at time `t` (seconds, any one clock) in."""
         if not isinstance(pose, Pose):
             raise InvalidInputError(f"pose must be a Pose, got {type(pose).__name__}")
         pose.check()
@@ -162,7 +180,13 @@ class RiskMemory:
             encoded, dst_to_src, size, flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0
         )
         window = self._cells[r0 : r1 + 1, c0 : c1 + 1]
-        np.maximum(window, warped, out=window)
+        seen_t = self._seen_t[r0 : r1 + 1, c0 : c1 + 1]
+        replace = warped >= window
+        if self.hold_s > 0:
+            replace |= seen_t < t - self.hold_s
+        replace &= warped > 0
+        np.copyto(window, warped, where=replace)
+        seen_t[replace] = t
         return MemoryUpdate(True, "", size[0] * size[1], scrolled, clipped)
 
     def encoded_view(self, camera: CameraModel, pose: Pose) -> np.ndarray:

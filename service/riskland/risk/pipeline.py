@@ -95,9 +95,9 @@ class RiskPipeline:
             self.memory.reset(centre_ne)
         self.stabilizer.reset()
 
-    def warm(self, risk: np.ndarray, pose: Pose) -> MemoryUpdate:
+    def warm(self, risk: np.ndarray, pose: Pose, t: float) -> MemoryUpdate:
         """Fold a frame seen before the emergency into the map, choosing nothing."""
-        return self.memory.update(self.camera, pose, risk)
+        return self.memory.update(self.camera, pose, risk, t)
 
     def working_scale(self, altitude_m: float) -> float:
         """The largest power-of-two scale whose ground sampling distance is no finer than the
@@ -124,7 +124,7 @@ class RiskPipeline:
             timings[stage] = (now - tick) * 1e3
             tick = now
 
-        update = self.memory.update(self.camera, pose, risk)
+        update = self.memory.update(self.camera, pose, risk, t)
         lap("memory_update")
         if not update.accepted:
             return FrameAssessment(t, False, update.reason, timings_ms=timings)
