@@ -113,6 +113,11 @@ class SelectionConfig:
         "to take its place; 0 is the paper's plain argmin.",
         lo=0.0,
     )
+    keep_out_of_view: bool = param(
+        True,
+        "While p̄ is out of the camera's view (a body-fixed camera tilts away from the spot it flies to), keep it, at the risk "
+        "last seen there, unless the view offers a spot cheaper by switch_margin. Off: the paper's choice from the view alone.",
+    )
 
 
 @dataclass(frozen=True)

@@ -88,12 +88,14 @@ class RiskPipeline:
         self.selector = SpotSelector(config.selection)
         self.stabilizer = Stabilizer(config.stabilizer)
         self._timer = timer
+        self._kept_risk: float | None = None  # R_f at p̄ when it was last in view
 
     def reset(self, centre_ne: tuple[float, float], keep_memory: bool = False) -> None:
         """The emergency begins: forget the candidates, and the map unless it was warmed."""
         if not keep_memory:
             self.memory.reset(centre_ne)
         self.stabilizer.reset()
+        self._kept_risk = None
 
     def warm(self, risk: np.ndarray, pose: Pose, t: float) -> MemoryUpdate:
         """Fold a frame seen before the emergency into the map, choosing nothing."""
@@ -109,6 +111,23 @@ class RiskPipeline:
     def _spot(self, view_camera: CameraModel, pose: Pose, scale: float, c: Candidate) -> Spot:
         north, east = view_camera.image_to_ground(pose, np.array([c.u_px, c.v_px], dtype=float))
         return Spot((c.u_px + 0.5) / scale - 0.5, (c.v_px + 0.5) / scale - 0.5, float(north), float(east), c.cost, c.risk)
+
+    @staticmethod
+    def _in_view(camera: CameraModel, px: tuple[int, int] | None) -> bool:
+        return px is not None and 0 <= px[0] < camera.width_px and 0 <= px[1] < camera.height_px
+
+    def _kept_spot(self, kept_ne: np.ndarray, pose: Pose, best: Spot) -> Spot:
+        """p̄ out of view: flying towards a spot tilts a body-fixed camera away from it, so the
+        view loses the spot it is flying to, and the best spot left in view (often behind) would
+        take over, to be dropped in turn once the vehicle turns. The memory still holds p̄'s
+        ground as it was last seen, so p̄ stays the choice unless the view offers a spot cheaper
+        by the switch margin."""
+        c = self.config.selection
+        kept_cost = c.alpha * self._kept_risk + c.beta_per_m * float(np.hypot(*(kept_ne - pose.ground_xy)))
+        if best.cost < kept_cost - c.switch_margin:
+            return best
+        u, v = self.camera.ground_to_image(pose, kept_ne)
+        return Spot(float(u), float(v), float(kept_ne[0]), float(kept_ne[1]), kept_cost, self._kept_risk)
 
     def step(self, risk: np.ndarray, pose: Pose, t: float, require_safe: bool = True) -> FrameAssessment:
         """Fold in one risk image seen from `pose` at time `t`, and choose the spot.
@@ -139,17 +158,22 @@ class RiskPipeline:
         lap("expansion")
 
         nadir = view_camera.ground_to_image(pose, pose.ground_xy)
-        keep = None
+        keep = kept_ne = None
         if self.stabilizer.mean_ne is not None:
-            kept = view_camera.ground_to_image(pose, np.array(self.stabilizer.mean_ne))
+            kept_ne = np.array(self.stabilizer.mean_ne)
+            kept = view_camera.ground_to_image(pose, kept_ne)
             keep = (round(kept[0]), round(kept[1])) if np.isfinite(kept).all() else None
         candidates = self.selector.select(risk_f, (round(nadir[0]), round(nadir[1])), gsd, keep, self.config.stabilizer.tau_m)
         spots = [self._spot(view_camera, pose, scale, c) for c in candidates]
         best = spots[0]
+        if kept_ne is not None and self.config.selection.keep_out_of_view and self._kept_risk is not None and not self._in_view(view_camera, keep):
+            best = self._kept_spot(kept_ne, pose, best)
         lap("selection")
 
         safe = best.risk <= self.config.risk.safe_max
         stability = self.stabilizer.update(np.array([best.north_m, best.east_m]), pose.ground_xy, safe or not require_safe)
+        if np.hypot(best.north_m - stability.mean_ne[0], best.east_m - stability.mean_ne[1]) < self.config.stabilizer.tau_m:
+            self._kept_risk = best.risk
         mean_px = self.camera.ground_to_image(pose, np.array(stability.mean_ne))
         clearance = hazard_clearance_m(levels, view_camera.ground_to_image(pose, np.array(stability.mean_ne)), gsd, self.config.descent.clear_m, self.config.risk.high_level)
         lap("stabilizer")
