@@ -82,7 +82,10 @@ def test_when_the_spot_is_lost_low_down_the_descent_stops_where_the_vehicle_is()
     lost = next(i for i, d in enumerate(decisions) if d.event is Event.SPOT_LOST)
     at_loss = vehicle.altitudes[lost]
     assert 4.0 < at_loss < 6.0
-    after = vehicle.altitudes[lost : lost + 90]  # the next 3 s
+    # The next 3 s, or until a new spot is consistent: then descending again is right.
+    searching = next((i for i in range(lost + 1, lost + 90) if decisions[i].state is not State.SEARCH), lost + 90)
+    after = vehicle.altitudes[lost:searching]
+    assert searching - lost >= 30  # a second at least, or this would prove little
     assert min(after) > at_loss - 0.75, (at_loss, min(after))  # it sank 2.2 m on the lead before
     assert _touchdown_error_m(vehicle) > 1.0 or not vehicle.landed  # not on the person
 

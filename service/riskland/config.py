@@ -85,8 +85,9 @@ class RiskConfig:
     high_level: int = param(3, "γ_r: risk level counted as high risk by the metrics.", lo=1, hi=4)
     unknown_level: int = param(4, "Risk given to ground never seen; unknown ground is not safe.", lo=0, hi=4)
     safe_max: float = param(
-        1.5,
-        "Largest expanded risk at the chosen spot for it to count as a safe spot.",
+        2.5,
+        "Largest expanded risk at the chosen spot for it to count as a safe spot. Between paving (2) and the high level (3): "
+        "open paving counts, and any hazard whose expansion reaches the spot does not; 1.5 asks for grass or soil.",
         lo=0.0,
         hi=4.0,
     )
@@ -130,7 +131,9 @@ class StabilizerConfig:
         choices=("median", "medoid", "mean"),
     )
     consistency_steps: int = param(10, "M: steps with ‖p̄ − c‖ < τ needed before descending.", lo=1, hi=1000)
-    tau_m: float = param(1.0, "τ: radius on the ground within which p̄ counts as below the vehicle.", lo=0.0, lo_open=True)
+    tau_m: float = param(
+        1.5, "τ: radius on the ground within which p̄ counts as below the vehicle; the horizontal control closes the rest during the descent.", lo=0.0, lo_open=True
+    )
 
 
 @dataclass(frozen=True)
