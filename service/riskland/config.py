@@ -68,7 +68,7 @@ class MemoryConfig:
     resolution_m: float = param(0.1, "Ground size of one cell of the global risk map.", lo=0.01, hi=2.0)
     size_cells: int = param(
         2048,
-        "Side of the square scrolling window, in cells; bounds memory to 5·size_cells² bytes (a level and a time per cell).",
+        "Side of the square scrolling window, in cells; bounds memory to size_cells² bytes (5· with memory.hold_s: a time per cell).",
         lo=64,
         hi=16384,
     )

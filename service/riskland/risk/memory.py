@@ -12,8 +12,9 @@ misses for a frame or two still holds, and ground out of view keeps its maximum.
 turns expiry off: the paper's memory.
 
 The grid is a square window of `size_cells` that scrolls (by whole cells, so it stays aligned)
-when the camera footprint leaves it; memory is bounded by 5·`size_cells²` bytes, and ground
-that scrolls out is forgotten, which on a long flight is ground far behind the vehicle.
+when the camera footprint leaves it; memory is bounded by `size_cells²` bytes (5· with
+expiry: a time per cell), and ground that scrolls out is forgotten, which on a long flight is
+ground far behind the vehicle.
 """
 
 from __future__ import annotations
@@ -83,8 +84,8 @@ class RiskMemory:
         self.size_cells = config.size_cells
         self.hold_s = config.hold_s
         self._cells = np.zeros((self.size_cells, self.size_cells), np.uint8)
-        # When each cell's level was last seen, at that level or above.
-        self._seen_t = np.full((self.size_cells, self.size_cells), -np.inf, np.float32)
+        # When each cell's level was last seen, at that level or above; kept only for expiry.
+        self._seen_t = np.full((self.size_cells, self.size_cells), -np.inf, np.float32) if self.hold_s > 0 else None
         self.grid = self._grid_centred_on(centre_ne)
 
     def _grid_centred_on(self, centre_ne: tuple[float, float]) -> GroundGrid:
@@ -94,7 +95,8 @@ class RiskMemory:
     def reset(self, centre_ne: tuple[float, float] = (0.0, 0.0)) -> None:
         """Forget everything (the emergency begins, t = 0) and centre the window."""
         self._cells.fill(0)
-        self._seen_t.fill(-np.inf)
+        if self._seen_t is not None:
+            self._seen_t.fill(-np.inf)
         self.grid = self._grid_centred_on(centre_ne)
 
     @property
@@ -133,7 +135,8 @@ class RiskMemory:
             return moved
 
         self._cells = shifted(self._cells, 0)
-        self._seen_t = shifted(self._seen_t, -np.inf)
+        if self._seen_t is not None:
+            self._seen_t = shifted(self._seen_t, -np.inf)
         # Whole-cell shift keeps old and new cells on the same lattice.
         self.grid = GroundGrid(
             self.grid.north0_m - shift_row * self.resolution_m,
@@ -180,13 +183,13 @@ class RiskMemory:
             encoded, dst_to_src, size, flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0
         )
         window = self._cells[r0 : r1 + 1, c0 : c1 + 1]
-        seen_t = self._seen_t[r0 : r1 + 1, c0 : c1 + 1]
-        replace = warped >= window
-        if self.hold_s > 0:
-            replace |= seen_t < t - self.hold_s
-        replace &= warped > 0
-        np.copyto(window, warped, where=replace)
-        seen_t[replace] = t
+        if self._seen_t is None:
+            np.maximum(window, warped, out=window)
+        else:
+            seen_t = self._seen_t[r0 : r1 + 1, c0 : c1 + 1]
+            replace = ((warped >= window) | (seen_t < t - self.hold_s)) & (warped > 0)
+            np.copyto(window, warped, where=replace)
+            seen_t[replace] = t
         return MemoryUpdate(True, "", size[0] * size[1], scrolled, clipped)
 
     def encoded_view(self, camera: CameraModel, pose: Pose) -> np.ndarray:
