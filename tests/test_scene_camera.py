@@ -54,11 +54,19 @@ def test_the_view_is_the_viva_safeland_crop(z: float) -> None:
 
 def test_ground_outside_the_scene_is_marked_not_invented() -> None:
     scene = _dotted_scene()
+    scene.background[:, :60] = (0, 200, 0)  # a green strip along the west edge
     west_edge_m = scene.extent_m[1] / 2
     view = SceneCamera(scene, CameraModel()).render(Pose.at(0.0, -west_edge_m, 20.0), 0.0)
     left, right = view.labels[:, :300], view.labels[:, 340:]
-    assert (left == NO_GROUND).all() and (view.image[:, :300] == 0).all()
+    assert (left == NO_GROUND).all()
     assert (right == Cls.UNKNOWN).all()
+    # The pixels beyond the edge mirror the scene, so a network sees ground, not a void: the
+    # strip shows on both sides of the edge (the image's middle column), and grey beyond it.
+    green = (view.image[..., 1] > 150) & (view.image[..., 2] < 50)
+    columns = np.flatnonzero(green.all(axis=0))
+    assert columns.min() < 300 < 340 < columns.max()
+    assert abs((columns.min() + columns.max()) / 2 - 319.5) < 2
+    assert (view.image[:, :columns.min() - 3] == 90).all()
 
 
 def test_roll_and_yaw_are_honoured() -> None:

@@ -238,10 +238,12 @@ def render_from_ground(
     *,
     interpolation: int = cv2.INTER_NEAREST,
     border_value: float | tuple[float, ...] = 0,
+    border_mode: int = cv2.BORDER_CONSTANT,
 ) -> np.ndarray:
     """What `camera` at `pose` sees of a north-up ground raster laid out by `grid`.
 
-    Ground outside the raster reads `border_value`. A view that reaches the horizon reads
+    Ground outside the raster reads `border_value`, or with another OpenCV `border_mode` (such as
+    cv2.BORDER_REFLECT) the raster extended that way. A view that reaches the horizon reads
     `border_value` everywhere: its sky part has no ground, and the homography would fold
     ground from behind the camera into it.
     """
@@ -254,6 +256,6 @@ def render_from_ground(
         dst_to_src,
         (camera.width_px, camera.height_px),
         flags=interpolation | cv2.WARP_INVERSE_MAP,
-        borderMode=cv2.BORDER_CONSTANT,
+        borderMode=border_mode,
         borderValue=border_value,
     )

@@ -1,9 +1,11 @@
 """A camera flying over a Scene: the frame and its exact labels for a pose, at a time.
 
 The background is warped through the pose's ground→image homography (roll, pitch and yaw
-honoured). Ground outside the scene is not invented: its pixels are black in the image and
-NO_GROUND in the labels. Agents are projected as ground polygons and drawn into both, so the
-labels of what moves are exact too.
+honoured). Ground outside the scene is not invented: it is NO_GROUND in the labels, so its risk
+is UNKNOWN. Its pixels mirror the scene across the edge, because a network sees a frame whole: a
+black void beside a lawn made the shipped one read the lawn as vehicles (over hyang_video8's
+edge, 30 m up), which no real camera, seeing ground all round, would show it. Agents are
+projected as ground polygons and drawn into both, so the labels of what moves are exact too.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ class SceneCamera:
     def render(self, pose: Pose, t: float, camera: CameraModel | None = None) -> SceneView:
         camera = camera or self.camera
         scene = self.scene
-        image = render_from_ground(scene.image_at(t), scene.grid, camera, pose, interpolation=cv2.INTER_LINEAR, border_value=(0, 0, 0))
+        image = render_from_ground(scene.image_at(t), scene.grid, camera, pose, interpolation=cv2.INTER_LINEAR, border_mode=cv2.BORDER_REFLECT)
         if scene.labels is not None:
             labels = render_from_ground(scene.labels, scene.grid, camera, pose, border_value=NO_GROUND)
         else:
