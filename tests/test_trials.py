@@ -17,7 +17,7 @@ import pytest
 from riskland.config import Config
 from riskland.errors import RisklandError
 from riskland.evaluation.report import wilson_interval
-from riskland.evaluation.trials import altitude_range, draw_starts, open_trial_scene, parse_configs, run_study
+from riskland.evaluation.trials import altitude_range, draw_starts, open_trial_scene, parse_configs, plan, run_study
 from riskland.geometry import CameraModel
 
 TRIALS = 8
@@ -59,6 +59,16 @@ def test_a_small_study_writes_its_four_outputs_and_the_method_beats_the_baseline
     assert one.returncode == 0, one.stderr[-3000:]
     strip = lambda path: [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(path.open())]  # noqa: E731
     assert strip(tmp_path / "one" / "results.csv") == strip(tmp_path / "two" / "results.csv")
+
+
+def test_a_scene_flown_alone_gets_the_trials_it_had_in_a_bigger_study() -> None:
+    camera = CameraModel()
+    big = plan(["builtin:1", "builtin:2"], ["SU", "SC", "DC"], 3, 7, camera)
+    alone = plan(["builtin:2"], ["DC"], 3, 7, camera)
+    assert alone == [t for t in big if t.scene == "builtin:2" and t.config == "DC"]
+    assert len({t.flight_seed for t in big}) == len(big)  # each trial its own flight
+    assert {t.start for t in big if t.scene == "builtin:1"}.isdisjoint(t.start for t in alone)
+    assert plan(["builtin:2"], ["DC"], 3, 8, camera) != alone  # the seed still decides
 
 
 def test_a_bad_configuration_name_is_an_error_before_anything_flies(tmp_path: Path) -> None:

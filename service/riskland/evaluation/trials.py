@@ -6,8 +6,8 @@ configurations, each landing judged by the metric camera (`evaluation/metrics.py
 
 Starts are drawn as VIVA-SAFELAND draws them: altitude uniform in 20–60 m, capped by what the
 scene can show, and position uniform with the whole view (at any heading) inside the scene.
-Each trial's flight seed comes from its place in the study, so the same `--seed` gives the same
-numbers whichever executor runs them: local processes (`--jobs`) or a Dask cluster
+Each trial's start and flight seed come from `--seed` and the names of its scene and
+configuration, so the same `--seed` gives the same numbers whichever executor runs them: local processes (`--jobs`) or a Dask cluster
 (`--cluster`).
 
 The reference (`--truth`) is `metric-camera`, C_M's risk from the same segmenter (Table 1), or
@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import threading
+import zlib
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
@@ -104,15 +105,24 @@ def draw_starts(scene: Scene, camera: CameraModel, count: int, rng: np.random.Ge
     return starts
 
 
+def _stable_key(name: str) -> int:
+    """A number for a name that is the same in every run (Python's hash() of a str is not)."""
+    return zlib.crc32(name.encode())
+
+
 def plan(scenes: list[str], configs: list[str], trials: int, seed: int, camera: CameraModel) -> list[Trial]:
     """Every trial of the study, in order. A scene's configurations share its starts, as the
-    paper compares them."""
+    paper compares them. The draws are keyed by the scene's and the configuration's names, not
+    their places on the command line, so one scene or configuration flown alone gets the trials
+    it had in a bigger study, and a user can check a change against one row of a table."""
     out = []
-    for s, name in enumerate(scenes):
-        starts = draw_starts(open_trial_scene(name), camera, trials, np.random.default_rng([seed, s]))
-        for c, config in enumerate(configs):
+    for name in scenes:
+        scene = open_trial_scene(name)
+        key = _stable_key(scene.name)
+        starts = draw_starts(scene, camera, trials, np.random.default_rng([seed, key]))
+        for config in configs:
             for i, start in enumerate(starts):
-                out.append(Trial(name, config, i, int(np.random.default_rng([seed, s, c, i]).integers(2**31)), start))
+                out.append(Trial(name, config, i, int(np.random.default_rng([seed, key, _stable_key(config), i]).integers(2**31)), start))
     return out
 
 
