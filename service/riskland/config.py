@@ -85,9 +85,9 @@ class RiskConfig:
     high_level: int = param(3, "γ_r: risk level counted as high risk by the metrics.", lo=1, hi=4)
     unknown_level: int = param(4, "Risk given to ground never seen; unknown ground is not safe.", lo=0, hi=4)
     safe_max: float = param(
-        2.5,
-        "Largest expanded risk at the chosen spot for it to count as a safe spot. Between paving (2) and the high level (3): "
-        "open paving counts, and any hazard whose expansion reaches the spot does not; 1.5 asks for grass or soil.",
+        1.5,
+        "Largest expanded risk at the chosen spot for it to count as a safe spot: grass or soil (level 0-1), not paving (2). "
+        "2.5 lets open paving count: searches end sooner, but over the busy plaza of hyang_video8 fewer landings succeed.",
         lo=0.0,
         hi=4.0,
     )
