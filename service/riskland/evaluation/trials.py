@@ -7,8 +7,8 @@ configurations, each landing judged by the metric camera (`evaluation/metrics.py
 Starts are drawn as VIVA-SAFELAND draws them: altitude uniform in 20–60 m, capped by what the
 scene can show, and position uniform with the whole view (at any heading) inside the scene.
 Each trial's start and flight seed come from `--seed` and the names of its scene and
-configuration, so the same `--seed` gives the same numbers whichever executor runs them: local processes (`--jobs`) or a Dask cluster
-(`--cluster`).
+configuration, so the same `--seed` gives the same numbers whichever executor runs them: local
+processes (`--jobs`) or a Dask cluster (`--cluster`).
 
 The reference (`--truth`) is `metric-camera`, C_M's risk from the same segmenter (Table 1), or
 `labels`, the scene's labels with the agents where they are at the time (Table 2).
