@@ -63,12 +63,13 @@ def test_a_small_study_writes_its_four_outputs_and_the_method_beats_the_baseline
 
 def test_a_scene_flown_alone_gets_the_trials_it_had_in_a_bigger_study() -> None:
     camera = CameraModel()
-    big = plan(["builtin:1", "builtin:2"], ["SU", "SC", "DC"], 3, 7, camera)
-    alone = plan(["builtin:2"], ["DC"], 3, 7, camera)
+    one, two = open_trial_scene("builtin:1"), open_trial_scene("builtin:2")
+    big = plan({"builtin:1": one, "builtin:2": two}, ["SU", "SC", "DC"], 3, 7, camera)
+    alone = plan({"builtin:2": two}, ["DC"], 3, 7, camera)
     assert alone == [t for t in big if t.scene == "builtin:2" and t.config == "DC"]
     assert len({t.flight_seed for t in big}) == len(big)  # each trial its own flight
     assert {t.start for t in big if t.scene == "builtin:1"}.isdisjoint(t.start for t in alone)
-    assert plan(["builtin:2"], ["DC"], 3, 8, camera) != alone  # the seed still decides
+    assert plan({"builtin:2": two}, ["DC"], 3, 8, camera) != alone  # the seed still decides
 
 
 def test_a_bad_configuration_name_is_an_error_before_anything_flies(tmp_path: Path) -> None:

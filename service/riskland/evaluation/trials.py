@@ -110,14 +110,13 @@ def _stable_key(name: str) -> int:
     return zlib.crc32(name.encode())
 
 
-def plan(scenes: list[str], configs: list[str], trials: int, seed: int, camera: CameraModel) -> list[Trial]:
-    """Every trial of the study, in order. A scene's configurations share its starts, as the
-    paper compares them. The draws are keyed by the scene's and the configuration's names, not
+def plan(scenes: dict[str, Scene], configs: list[str], trials: int, seed: int, camera: CameraModel) -> list[Trial]:
+    """Every trial of the study, in order, over `scenes` (each opened scene by the name it was
+    given as). A scene's configurations share its starts, as the paper compares them. The draws are keyed by the scene's and the configuration's names, not
     their places on the command line, so one scene or configuration flown alone gets the trials
     it had in a bigger study, and a user can check a change against one row of a table."""
     out = []
-    for name in scenes:
-        scene = open_trial_scene(name)
+    for name, scene in scenes.items():
         key = _stable_key(scene.name)
         starts = draw_starts(scene, camera, trials, np.random.default_rng([seed, key]))
         for config in configs:
@@ -298,17 +297,17 @@ def run_study(
         raise RisklandError(f"--truth: one of {', '.join(TRUTHS)}, got {truth!r}")
     # Absolute paths, so that a worker elsewhere (a Dask cluster sharing the files) finds them.
     scenes = [name if name == "builtin" or name.startswith("builtin:") else str(Path(name).resolve()) for name in scenes]
-    opened, judged_by = {}, {}
+    given, opened, judged_by = {}, {}, {}
     for name in scenes:  # every scene opens, with what the truth needs, before any trial flies
         scene = open_trial_scene(name)
         if scene.labels is None and config.perception.segmenter == "oracle":
             raise RisklandError(f"scene {name!r} has no labels for --oracle to read: use the network")
         if scene.labels is None and truth == "labels" and not len(scene.agents):
             raise RisklandError(f"scene {name!r} has neither labels nor agent tracks: --truth labels has nothing to judge by (use --truth metric-camera)")
-        opened[scene.name] = scene
+        given[name] = opened[scene.name] = scene
         judged_by[scene.name] = truth if truth != "labels" or scene.labels is not None else "labels: the agents' boxes (no per-pixel labels)"
     camera = CameraModel.from_config(config.camera)
-    study = plan(scenes, configs, trials, seed, camera)
+    study = plan(given, configs, trials, seed, camera)
     rows: list[dict[str, object]] = []
     wins: dict[str, list[int]] = {c: [0, 0] for c in configs}
     client = connect_cluster(cluster) if cluster else None
