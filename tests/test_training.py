@@ -151,11 +151,15 @@ def test_scores_are_perfect_for_a_perfect_segmenter_and_flag_the_alarmist() -> N
     assert alarmist.safe_flagged_high == 1.0 and alarmist.vehicle_recall == 0.0
     # The car is called a roof: the wrong class, but still avoided. Every lawn is lost.
     assert alarmist.agent_recall == 1.0 and alarmist.grass_flagged_high == 1.0
+    assert alarmist.class_flagged_high == {"grass": 1.0, "vehicle": 1.0, "building": 1.0}
+    assert alarmist.safe_flagged_as == {"building": 1.0} and perfect.safe_flagged_as == {}
+    assert perfect.class_flagged_high == {"grass": 0.0, "vehicle": 1.0, "building": 1.0}
     assert 0.2 < alarmist.high_risk_iou < 0.4  # the high-risk share of the ground: not zero, which is why safe ground is scored too
     # Right classes, but risk raised everywhere: the risk scores follow the risk image, not the classes.
     unsure = evaluate(_Echo(risk_floor=3), [pair], lut)
     assert unsure.miou == 1.0 and unsure.vehicle_recall == 1.0
     assert unsure.safe_flagged_high == 1.0 and unsure.grass_flagged_high == 1.0 and unsure.high_risk_iou == alarmist.high_risk_iou
+    assert unsure.safe_flagged_as == {"grass": 1.0}  # flagged, though called by its right name
 
 
 def test_whole_objects_are_cut_and_pasted_onto_open_ground_with_their_labels() -> None:

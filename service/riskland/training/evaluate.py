@@ -10,7 +10,7 @@ they are called: a car read as a person is still avoided.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,6 +31,10 @@ class Scores:
     pixels: int
     agent_recall: float | None = None
     grass_flagged_high: float | None = None
+    # Where the false alarms are: each true class's share flagged high, and what the network
+    # called the safe ground it flagged (shares of those pixels, by predicted class).
+    class_flagged_high: dict[str, float] = field(default_factory=dict)
+    safe_flagged_as: dict[str, float] = field(default_factory=dict)
 
 
 def _windows(pair: LabelledImage, input_hw: tuple[int, int], gsd_m: float) -> list[tuple[slice, slice]]:
@@ -52,6 +56,7 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
     n = len(Cls)
     confusion = np.zeros((n, n), np.int64)
     flagged = np.zeros((n, 2), np.int64)  # true class × (predicted risk below γ_r, at or above)
+    flagged_as = np.zeros((n, n), np.int64)  # true class × predicted class, of the pixels flagged high
     for pair in pairs:
         for rows, cols in _windows(pair, segmenter.meta.input_hw, gsd_m):
             truth = pair.labels[rows, cols]
@@ -59,7 +64,9 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
             keep = truth != IGNORE
             true_ids = truth[keep].astype(np.int64)
             confusion += np.bincount(true_ids * n + pred[keep], minlength=n * n).reshape(n, n)
-            flagged += np.bincount(true_ids * 2 + (risk[keep] >= high_level), minlength=n * 2).reshape(n, 2)
+            high_here = risk[keep] >= high_level
+            flagged += np.bincount(true_ids * 2 + high_here, minlength=n * 2).reshape(n, 2)
+            flagged_as += np.bincount(true_ids[high_here] * n + pred[keep][high_here], minlength=n * n).reshape(n, n)
     tp = np.diag(confusion).astype(float)
     union = confusion.sum(0) + confusion.sum(1) - tp
     present = confusion.sum(1) > 0
@@ -73,6 +80,7 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
     agents = [int(Cls.PERSON), int(Cls.VEHICLE), int(Cls.BIKE)]
     agent_pixels = confusion[agents].sum()
     grass = confusion[int(Cls.GRASS)].sum()
+    safe_flags = flagged_as[safe].sum(0)
     return Scores(
         class_iou=iou,
         miou=float(np.mean(list(iou.values()))) if iou else 0.0,
@@ -82,6 +90,8 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
         pixels=int(confusion.sum()),
         agent_recall=float(flagged[agents, 1].sum() / agent_pixels) if agent_pixels else None,
         grass_flagged_high=float(flagged[int(Cls.GRASS), 1] / grass) if grass else None,
+        class_flagged_high={Cls(i).name.lower(): float(flagged[i, 1] / flagged[i].sum()) for i in range(n) if present[i]},
+        safe_flagged_as={Cls(i).name.lower(): float(safe_flags[i] / safe_flags.sum()) for i in range(n) if safe_flags[i]},
     )
 
 
