@@ -250,7 +250,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from riskland.perception.classes import Cls
     from riskland.perception.segmenter import NetworkSegmenter
     from riskland.training.data import load_real_pairs
-    from riskland.training.evaluate import evaluate, synthetic_validation
+    from riskland.training.evaluate import evaluate, safe_classes, synthetic_validation
 
     if args.teacher:
         from riskland.training.teacher import TeacherSegmenter
@@ -277,7 +277,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         recall, agents, grass = ("-" if v is None else f"{v:.2f}" for v in (scores.vehicle_recall, scores.agent_recall, scores.grass_flagged_high))
         print(f"{name + ' (' + seen + ')':<32}{scores.high_risk_iou:>14.2f}{recall:>16}{agents:>14}{scores.safe_flagged_high:>11.2f}{grass:>12}{scores.miou:>7.2f}")
         if scores.safe_flagged_as:  # where the false alarms fall, and what they are taken for
-            safe = [c.name.lower() for c in Cls if segmenter.lut[int(c)] <= 2 and c.name.lower() in scores.class_flagged_high]
+            safe = [c.name.lower() for c, is_safe in zip(Cls, safe_classes(segmenter.lut)) if is_safe and c.name.lower() in scores.class_flagged_high]
             by_class = ", ".join(f"{c} {scores.class_flagged_high[c]:.2f}" for c in safe)
             called = ", ".join(f"{c} {100 * v:.0f}%" for c, v in sorted(scores.safe_flagged_as.items(), key=lambda kv: -kv[1]) if v >= 0.05)
             print(f"{'':<4}safe ground flagged high: {by_class}; taken for {called}")

@@ -112,9 +112,10 @@ def _stable_key(name: str) -> int:
 
 def plan(scenes: dict[str, Scene], configs: list[str], trials: int, seed: int, camera: CameraModel) -> list[Trial]:
     """Every trial of the study, in order, over `scenes` (each opened scene by the name it was
-    given as). A scene's configurations share its starts, as the paper compares them. The draws are keyed by the scene's and the configuration's names, not
-    their places on the command line, so one scene or configuration flown alone gets the trials
-    it had in a bigger study, and a user can check a change against one row of a table."""
+    given as). A scene's configurations share its starts, as the paper compares them. The draws
+    are keyed by the scene's and the configuration's names, not their places on the command
+    line, so one scene or configuration flown alone gets the trials it had in a bigger study,
+    and a user can check a change against one row of a table."""
     out = []
     for name, scene in scenes.items():
         key = _stable_key(scene.name)
@@ -297,14 +298,14 @@ def run_study(
         raise RisklandError(f"--truth: one of {', '.join(TRUTHS)}, got {truth!r}")
     # Absolute paths, so that a worker elsewhere (a Dask cluster sharing the files) finds them.
     scenes = [name if name == "builtin" or name.startswith("builtin:") else str(Path(name).resolve()) for name in scenes]
-    given, opened, judged_by = {}, {}, {}
+    given, judged_by = {}, {}
     for name in scenes:  # every scene opens, with what the truth needs, before any trial flies
         scene = open_trial_scene(name)
         if scene.labels is None and config.perception.segmenter == "oracle":
             raise RisklandError(f"scene {name!r} has no labels for --oracle to read: use the network")
         if scene.labels is None and truth == "labels" and not len(scene.agents):
             raise RisklandError(f"scene {name!r} has neither labels nor agent tracks: --truth labels has nothing to judge by (use --truth metric-camera)")
-        given[name] = opened[scene.name] = scene
+        given[name] = scene
         judged_by[scene.name] = truth if truth != "labels" or scene.labels is not None else "labels: the agents' boxes (no per-pixel labels)"
     camera = CameraModel.from_config(config.camera)
     study = plan(given, configs, trials, seed, camera)
@@ -329,4 +330,4 @@ def run_study(
     judge = _Judge(config, truth)
     firsts = [trial for trial in study if trial.scene == scenes[0] and trial.index == 0]
     examples = [judge.example(trial) for trial in tqdm(firsts, desc="example landings", unit="landing", disable=not progress, leave=False)]
-    return write_report(rows, summarize(rows), judged_by, opened, out_dir, command, examples)
+    return write_report(rows, summarize(rows), judged_by, {s.name: s for s in given.values()}, out_dir, command, examples)

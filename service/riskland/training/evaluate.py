@@ -50,6 +50,12 @@ def _windows(pair: LabelledImage, input_hw: tuple[int, int], gsd_m: float) -> li
     return tiles
 
 
+def safe_classes(risk_lut: np.ndarray, high_level: int = 3) -> np.ndarray:
+    """Which class ids count as safe ground: rated at most 2 (paved, sidewalk, grass, soil) and
+    below γ_r."""
+    return risk_lut[: len(Cls)].astype(int) <= min(2, high_level - 1)
+
+
 def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_level: int = 3, gsd_m: float = _EVAL_GSD_M) -> Scores:
     """Scores over every pair, each seen by the network at `gsd_m` metres per input pixel;
     `risk_lut` rates the true classes."""
@@ -62,11 +68,11 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
             truth = pair.labels[rows, cols]
             pred, risk = segmenter.classes_and_risk(np.ascontiguousarray(pair.image[rows, cols]))
             keep = truth != IGNORE
-            true_ids = truth[keep].astype(np.int64)
-            confusion += np.bincount(true_ids * n + pred[keep], minlength=n * n).reshape(n, n)
+            true_ids, pred_ids = truth[keep].astype(np.int64), pred[keep]
+            confusion += np.bincount(true_ids * n + pred_ids, minlength=n * n).reshape(n, n)
             high_here = risk[keep] >= high_level
             flagged += np.bincount(true_ids * 2 + high_here, minlength=n * 2).reshape(n, 2)
-            flagged_as += np.bincount(true_ids[high_here] * n + pred[keep][high_here], minlength=n * n).reshape(n, n)
+            flagged_as += np.bincount(true_ids[high_here] * n + pred_ids[high_here], minlength=n * n).reshape(n, n)
     tp = np.diag(confusion).astype(float)
     union = confusion.sum(0) + confusion.sum(1) - tp
     present = confusion.sum(1) > 0
@@ -75,7 +81,7 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
     high = level >= high_level
     both = flagged[high, 1].sum()
     either = flagged[high].sum() + flagged[:, 1].sum() - both
-    safe = level <= min(2, high_level - 1)
+    safe = safe_classes(risk_lut, high_level)
     vehicles = confusion[int(Cls.VEHICLE)].sum()
     agents = [int(Cls.PERSON), int(Cls.VEHICLE), int(Cls.BIKE)]
     agent_pixels = confusion[agents].sum()
