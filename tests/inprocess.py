@@ -9,9 +9,9 @@ from collections.abc import Awaitable, Callable
 from pathlib import Path
 
 from riskland.config import Config
-from riskland.daemon import Daemon
-from riskland.e2e_bench import TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET, test_vehicle, until_landed, until_ready
-from riskland.sd_notify import Notifier
+from riskland.daemon.service import Daemon
+from riskland.bench.e2e import TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET, test_vehicle, until_landed, until_ready
+from riskland.daemon.sd_notify import Notifier
 from riskland.vehicle.ground_station import send_command
 
 

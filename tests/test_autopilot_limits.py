@@ -8,7 +8,7 @@ from pathlib import Path
 
 from riskland.config import Config
 from riskland.control.descent import SINK_MARGIN
-from riskland.daemon import Daemon
+from riskland.daemon.service import Daemon
 
 
 def test_the_fast_descent_keeps_within_the_autopilots_descent_limit(tmp_path: Path) -> None:

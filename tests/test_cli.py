@@ -10,7 +10,7 @@ from riskland.cli import main
 from riskland.config import Config, config_from_dict
 from riskland.control.lander import mermaid_diagram
 from riskland.risk.pipeline import STAGES
-from riskland.e2e_bench import free_udp_port
+from riskland.bench.e2e import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -6,7 +6,7 @@ import asyncio
 
 import pytest
 
-from riskland.daemon import Daemon
+from riskland.daemon.service import Daemon
 
 
 async def test_a_cancel_that_lands_as_the_wake_is_set_still_stops_the_sleep() -> None:

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from riskland.e2e_bench import flight_log_latencies
+from riskland.bench.e2e import flight_log_latencies
 
 
 def decision(state: str, t: float, sent_t: float | None, frame_t: float | None = None) -> dict:

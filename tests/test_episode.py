@@ -6,7 +6,7 @@ import json
 
 from riskland.control.lander import Command, Event, LanderDecision, State
 from riskland.emulation.truth import TouchdownTruth
-from riskland.episode import Episode
+from riskland.daemon.episode import Episode
 from riskland.telemetry import Telemetry
 
 DEMO_SUMMARY_KEYS = {"landed", "touchdown_xy_m", "time_s", "frames", "success", "nearest_hazard_m", "touchdown_level", "final_state", "wall_s", "steps"}

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from riskland.flight_logs import FlightLogs
+from riskland.records.flight_logs import FlightLogs
 
 
 class Wall:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from riskland.e2e_bench import free_udp_port
+from riskland.bench.e2e import free_udp_port
 from riskland.emulation.mavlink_vehicle import DROP_COMPANION_LINK
 from riskland.vehicle.dialect import Autopilot
 from sitl import ARDUPILOT, CANCEL, PX4, Flight, FlightScenarios, landings, mode_after, read_flight_log, serving, take_over, wait_for_state

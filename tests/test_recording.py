@@ -5,7 +5,7 @@ import pytest
 from pointmass import PointMass, fly, ring_field
 from riskland.config import Config
 from riskland.errors import RisklandError
-from riskland.recording import DecisionLog, read_decisions
+from riskland.records.decision_log import DecisionLog, read_decisions
 
 
 def test_a_flight_log_replays_as_the_same_decisions(tmp_path: Path) -> None:

@@ -15,7 +15,7 @@ import pytest
 
 from riskland.config import Config
 from riskland.errors import RisklandError
-from riskland.replay import replay
+from riskland.records.replay import replay
 
 
 def frames(path: Path) -> list[np.ndarray]:

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 from riskland.errors import RisklandError
-from riskland.install_service import install_service
-from riskland.sd_notify import Notifier
+from riskland.daemon.install_service import install_service
+from riskland.daemon.sd_notify import Notifier
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_EXPOSURE = 2.0

@@ -6,7 +6,7 @@ import threading
 
 import pytest
 from riskland.cli import main
-from riskland.e2e_bench import free_udp_port
+from riskland.bench.e2e import free_udp_port
 from riskland.vehicle.link import open_mavlink
 
 

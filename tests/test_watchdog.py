@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from riskland.watchdog import ControlWatchdog
+from riskland.daemon.watchdog import ControlWatchdog
 
 
 class Clock:

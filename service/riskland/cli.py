@@ -17,13 +17,13 @@ from riskland.perception.tiling import TRAINED_GSD_M
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from riskland.bench import bench_report, format_report
+    from riskland.bench.core import bench_report, format_report
 
     if args.frames < 200:
         raise RisklandError(f"--frames: at least 200 frames give a stable p95, got {args.frames}")
     config = load_config(args.config)
     if args.e2e:
-        from riskland.e2e_bench import format_e2e_report, run_e2e_bench
+        from riskland.bench.e2e import format_e2e_report, run_e2e_bench
 
         if not args.standby_s > 0:
             raise RisklandError(f"--standby-s: must be > 0, got {args.standby_s}")
@@ -51,11 +51,11 @@ def _chosen_perception(config: Config, oracle: bool, model: str | None) -> Perce
 def _cmd_demo(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from riskland.demo import run_demo
+    from riskland.evaluation.demo import run_demo
     from riskland.emulation.scene import load_scene
     from riskland.emulation.synthetic import generate_scene
     from riskland.geometry import Pose
-    from riskland.segmenters import open_segmenter
+    from riskland.emulation.segmenters import open_segmenter
 
     config = load_config(args.config)
     perception = _chosen_perception(config, args.oracle, args.model)
@@ -98,7 +98,7 @@ def _cmd_segment(args: argparse.Namespace) -> int:
     import cv2
     import numpy as np
 
-    from riskland.overlay import tint_risk
+    from riskland.records.overlay import tint_risk
     from riskland.perception.classes import Cls
 
     if args.list_classes:
@@ -292,7 +292,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     import logging
     import os
 
-    from riskland.daemon import Daemon
+    from riskland.daemon.service import Daemon
 
     config = load_config(args.config)
     # journald stamps each line itself; a terminal gets the time from us.
@@ -319,7 +319,7 @@ def _cmd_trials(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from riskland.replay import replay
+    from riskland.records.replay import replay
 
     for path in replay(args.log, args.out, progress=sys.stderr.isatty()):
         print(f"wrote {path}")
@@ -327,7 +327,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_install_service(args: argparse.Namespace) -> int:
-    from riskland.install_service import install_service
+    from riskland.daemon.install_service import install_service
 
     for line in install_service(args.prefix, args.dry_run):
         print(line)

@@ -143,7 +143,7 @@ class LanderInput:
 
 @dataclass(frozen=True)
 class LanderDecision:
-    """The record of one step; `riskland.recording` writes these as JSON lines."""
+    """The record of one step; `riskland.records.decision_log` writes these as JSON lines."""
 
     t: float
     state: State

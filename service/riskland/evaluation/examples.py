@@ -14,7 +14,7 @@ from riskland.emulation.loop import FlightConfig, FlightStep, LandingResult, Seg
 from riskland.emulation.scene import Scene
 from riskland.emulation.scene_camera import SceneCamera
 from riskland.geometry import CameraModel, Pose
-from riskland.overlay import annotate
+from riskland.records.overlay import annotate
 
 MOMENTS = 5
 WIDTH_PX = 400

@@ -40,7 +40,7 @@ from riskland.evaluation.examples import ExampleLanding, example_landing
 from riskland.evaluation.metrics import METRIC_ALTITUDE_M, high_risk, high_risk_iou, metric_pose, touchdown_metrics, view_in_metric_camera
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
-from riskland.segmenters import open_segmenter
+from riskland.emulation.segmenters import open_segmenter
 
 CONFIGS = {"SU": (False, False), "SC": (False, True), "DU": (True, False), "DC": (True, True)}
 """name: (dynamic, controlled)"""

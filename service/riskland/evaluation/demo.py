@@ -17,9 +17,9 @@ from riskland.config import Config
 from riskland.emulation.loop import FlightConfig, FlightStep, LandingResult, Segmenter, fly_landing
 from riskland.emulation.scene import Scene
 from riskland.geometry import CameraModel, Pose
-from riskland.overlay import annotate
-from riskland.trajectory_plot import plot_trajectory
-from riskland.video import VideoWriter, frame_size, pad_to_16
+from riskland.records.overlay import annotate
+from riskland.records.trajectory_plot import plot_trajectory
+from riskland.records.video import VideoWriter, frame_size, pad_to_16
 
 
 @dataclass(frozen=True)

@@ -22,9 +22,9 @@ from riskland.config import config_from_dict
 from riskland.control.lander import TERMINAL, Event, LanderDecision
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
-from riskland.recording import decision_from_dict
-from riskland.segmenters import open_segmenter
-from riskland.video import LandingVideo
+from riskland.records.decision_log import decision_from_dict
+from riskland.emulation.segmenters import open_segmenter
+from riskland.records.video import LandingVideo
 
 
 @dataclass

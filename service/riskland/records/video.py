@@ -15,7 +15,7 @@ import numpy as np
 
 from riskland.control.lander import LanderDecision
 from riskland.geometry import CameraModel, Pose
-from riskland.overlay import STRIP_PX, annotate
+from riskland.records.overlay import STRIP_PX, annotate
 
 log = logging.getLogger("riskland")
 

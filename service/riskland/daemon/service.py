@@ -41,23 +41,23 @@ from riskland.camera.scene_source import SceneSource, open_scene
 from riskland.config import Config, redacted
 from riskland.control.descent import within_autopilot_limit
 from riskland.control.lander import MODE_COMMAND, CONTROLLING, TERMINAL, Command, Event, Lander, LanderInput, RiskFrame, State
-from riskland.episode import Episode
+from riskland.daemon.episode import Episode
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel
 from riskland.perception.classes import load_risk_table, risk_lut
-from riskland.flight_logs import FlightLogs, unused_path, utc_stamp
-from riskland.recording import plain
-from riskland.sd_notify import Notifier
-from riskland.segmenters import open_segmenter
+from riskland.records.flight_logs import FlightLogs, unused_path, utc_stamp
+from riskland.records.decision_log import plain
+from riskland.daemon.sd_notify import Notifier
+from riskland.emulation.segmenters import open_segmenter
 from riskland.telemetry import Telemetry
-from riskland.trajectory_plot import plot_trajectory
-from riskland.video import LandingVideo
+from riskland.records.trajectory_plot import plot_trajectory
+from riskland.records.video import LandingVideo
 from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, climb_thrust, descent_limit_m_s
 from riskland.vehicle.link import AutopilotLink
 from riskland.vehicle.offboard import OffboardCommander
 from riskland.vehicle.telemetry import PoseHistory, TelemetryTracker
 from riskland.vehicle.triggers import Action, Trigger, TriggerMonitor
-from riskland.watchdog import ControlWatchdog
+from riskland.daemon.watchdog import ControlWatchdog
 
 log = logging.getLogger("riskland")
 

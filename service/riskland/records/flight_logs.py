@@ -15,7 +15,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from riskland.recording import DecisionLog
+from riskland.records.decision_log import DecisionLog
 
 _MB = 1_000_000
 

@@ -39,7 +39,7 @@ from riskland.control.lander import CONTROLLING, State
 from riskland.errors import RisklandError
 
 if TYPE_CHECKING:
-    from riskland.daemon import Daemon
+    from riskland.daemon.service import Daemon
 
 TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET = 31010, (1, 191)
 _READY_TIMEOUT_S = 30.0
@@ -131,7 +131,7 @@ async def until_landed(run: asyncio.Task, log_dir: Path) -> dict:
 
 async def _session(config: Config, standby_s: float, gcs_url: str | None, bar: tqdm) -> dict[str, object]:
     """One daemon: ready, `standby_s` of STANDBY measured, then (with `gcs_url`) a landing."""
-    from riskland.daemon import Daemon
+    from riskland.daemon.service import Daemon
     from riskland.vehicle.ground_station import result_name, send_command
 
     daemon = Daemon(config)
