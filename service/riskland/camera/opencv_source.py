@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from riskland.config import CameraConfig
-from riskland.emulation.scene_camera import SceneView
+from riskland.camera_view import CameraView
 from riskland.errors import RisklandError
 from riskland.geometry import Pose
 
@@ -104,7 +104,7 @@ class OpenCVSource:
         with self._lock:
             return self._latest
 
-    def grab(self, now: float, pose_at: Callable[[float], Pose | None]) -> SceneView | None:
+    def grab(self, now: float, pose_at: Callable[[float], Pose | None]) -> CameraView | None:
         """The newest frame not yet handed out, with the pose at its capture time."""
         frame = self.latest()
         if frame is None or frame.t <= self._served_t:
@@ -113,7 +113,7 @@ class OpenCVSource:
         if pose is None:
             return None
         self._served_t = frame.t
-        return SceneView(frame.image, None, pose, frame.t)
+        return CameraView(frame.image, None, pose, frame.t)
 
     def close(self) -> None:
         self._stop.set()

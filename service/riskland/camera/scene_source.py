@@ -17,7 +17,8 @@ import numpy as np
 
 from riskland.config import CameraConfig
 from riskland.emulation.scene import Scene, load_scene
-from riskland.emulation.scene_camera import SceneCamera, SceneView
+from riskland.camera_view import CameraView
+from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.synthetic import generate_scene
 from riskland.emulation.truth import TouchdownTruth, touchdown_truth
 from riskland.geometry import CameraModel, Pose
@@ -39,7 +40,7 @@ class SceneSource:
         """A local NED point in the scene's frame, whose origin is the scene's centre."""
         return north_m - float(self.origin[0]), east_m - float(self.origin[1])
 
-    def grab(self, now: float, pose_at: Callable[[float], Pose | None]) -> SceneView | None:
+    def grab(self, now: float, pose_at: Callable[[float], Pose | None]) -> CameraView | None:
         """The frame captured now, rendered at the pose of now; its `pose` is that local one,
         and its `t` the daemon's time, like a real camera's frame."""
         pose = pose_at(now)

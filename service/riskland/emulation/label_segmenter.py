@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from riskland.emulation.scene_camera import SceneView
+from riskland.camera_view import CameraView
 from riskland.perception.classes import load_risk_table, risk_lut
 
 
@@ -21,6 +21,6 @@ class LabelSegmenter:
     def __init__(self, risk_table: str | Path | None = None) -> None:
         self.lut = risk_lut(load_risk_table(risk_table))
 
-    def risk(self, view: SceneView) -> np.ndarray:
+    def risk(self, view: CameraView) -> np.ndarray:
         """Risk levels 0..4 per pixel; UNKNOWN where the view shows no ground."""
         return cv2.LUT(view.labels, self.lut)

@@ -15,7 +15,8 @@ from typing import Protocol
 
 import numpy as np
 
-from riskland.emulation.scene_camera import SceneCamera, SceneView
+from riskland.camera_view import CameraView
+from riskland.emulation.scene_camera import SceneCamera
 from riskland.config import Config
 from riskland.control.lander import Lander, LanderDecision, LanderInput, RiskFrame, State
 from riskland.emulation.baseline import UncontrolledLander
@@ -30,7 +31,7 @@ from riskland.perception.classes import load_risk_table, risk_lut
 class Segmenter(Protocol):
     name: str
 
-    def risk(self, view: SceneView) -> np.ndarray: ...
+    def risk(self, view: CameraView) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,7 @@ class FlightStep:
     t: float
     pose: Pose  # true pose
     decision: LanderDecision
-    view: SceneView | None  # the camera frame, on perception steps
+    view: CameraView | None  # the camera frame, on perception steps
     risk: np.ndarray | None
 
 

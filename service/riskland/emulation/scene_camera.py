@@ -10,11 +10,11 @@ projected as ground polygons and drawn into both, so the labels of what moves ar
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from riskland.camera_view import CameraView
 from riskland.emulation.agents import AgentBoxes
 from riskland.emulation.scene import Scene
 from riskland.emulation.synthetic import car_top
@@ -27,14 +27,6 @@ _AGENT_BGR = {
     Cls.PERSON: [(40, 40, 180), (180, 60, 40), (30, 160, 200), (200, 200, 200), (60, 60, 60), (150, 40, 150)],
     Cls.BIKE: [(20, 20, 20), (0, 140, 255), (200, 60, 60)],
 }
-
-
-@dataclass(frozen=True)
-class SceneView:
-    image: np.ndarray  # BGR uint8
-    labels: np.ndarray | None  # class ids, NO_GROUND outside the scene; None from a real camera
-    pose: Pose
-    t: float
 
 
 def _agent_corners(agents: AgentBoxes, scene: Scene) -> np.ndarray:
@@ -69,7 +61,7 @@ class SceneCamera:
         self.scene = scene
         self.camera = camera
 
-    def render(self, pose: Pose, t: float, camera: CameraModel | None = None) -> SceneView:
+    def render(self, pose: Pose, t: float, camera: CameraModel | None = None) -> CameraView:
         camera = camera or self.camera
         scene = self.scene
         image = render_from_ground(scene.image_at(t), scene.grid, camera, pose, interpolation=cv2.INTER_LINEAR, border_mode=cv2.BORDER_REFLECT)
@@ -88,9 +80,9 @@ class SceneCamera:
             if seen.any():
                 visible = AgentBoxes(agents.boxes[seen], agents.classes[seen], agents.track_ids[seen])
                 draw_agents(image, labels, visible, polygons[seen])
-        return SceneView(image, labels, pose, t)
+        return CameraView(image, labels, pose, t)
 
-    def metric_view(self, vehicle: Pose, t: float, altitude_m: float = METRIC_ALTITUDE_M) -> SceneView:
+    def metric_view(self, vehicle: Pose, t: float, altitude_m: float = METRIC_ALTITUDE_M) -> CameraView:
         """The metric camera C_M: nadir, `altitude_m` above the ground below the vehicle,
         heading with the vehicle."""
         return self.render(Pose(vehicle.north_m, vehicle.east_m, -altitude_m, 0.0, 0.0, vehicle.yaw_rad), t)
