@@ -15,7 +15,7 @@ from riskland.perception.classes import Cls
 from riskland.training.data import SampleSpec, load_unlabelled, real_sample
 from riskland.training.pretrain import PretrainConfig, inpainting_loss, load_pretrained, patch_mask, pretrain
 from riskland.perception.segmenter import ModelMeta
-from riskland.training.train import to_tensors
+from riskland.training.tensors import to_tensors
 from riskland.perception.unet import UNet
 
 TINY = PretrainConfig(steps=40, batch=4, lr=3e-3, input_hw=(64, 96), widths=(8, 16, 32), patch_px=16)

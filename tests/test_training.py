@@ -9,7 +9,8 @@ from riskland.training.data import LabelledImage, SampleSpec, load_image_mask_fo
 from riskland.training.evaluate import evaluate
 from riskland.training.mappings import IGNORE
 from riskland.perception.segmenter import ModelMeta, load_model
-from riskland.training.train import TrainConfig, class_weights, to_tensors, train
+from riskland.training.tensors import to_tensors
+from riskland.training.train import TrainConfig, class_weights, train
 from riskland.errors import RisklandError
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real_pairs"

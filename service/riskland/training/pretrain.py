@@ -20,7 +20,7 @@ from tqdm import tqdm
 from riskland.errors import RisklandError
 from riskland.training.data import LabelledImage, SampleSpec, augment, real_sample
 from riskland.perception.segmenter import ModelMeta, read_torch_file
-from riskland.training.train import to_tensors
+from riskland.training.tensors import to_tensors
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 
 PRETRAIN_FORMAT = "riskland-pretrain/1"

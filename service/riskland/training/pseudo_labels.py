@@ -19,7 +19,7 @@ import torch
 from riskland.training.mappings import IGNORE
 from riskland.perception.segmenter import ModelMeta
 from riskland.perception.tiling import TRAINED_GSD_M
-from riskland.training.train import to_tensors
+from riskland.training.tensors import to_tensors
 
 _STRIDE = 64  # the U-Net's coarsest level: inputs are padded to a multiple of it
 

@@ -3,14 +3,11 @@ Semantic Drone Dataset: 5 to 30 m up). A scale table is a CSV of `stem,metres_pe
 optionally `method`), one row per image.
 
 `estimate_scale` reads a frame's scale off labelled objects of known size, as the data's
-provenance suggests. Run it over a dataset to write a table:
-
-    python -m riskland.training.scales ../shared/data/semantic_drone sdd --out datasets/semantic_drone_scales.csv
+provenance suggests; `python -m riskland.training.estimate_scales` writes a dataset's table with it.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 from dataclasses import dataclass
@@ -28,7 +25,7 @@ from riskland.perception.classes import Cls
 # median apparent length in the one frame that also shows whole cars (sdd_194, cars at 4.5 m).
 KNOWN_LENGTH_M = {Cls.VEHICLE: 4.5, Cls.BIKE: 1.75, Cls.PERSON: 1.3}
 _MIN_LENGTH_PX = {Cls.VEHICLE: 100, Cls.BIKE: 40, Cls.PERSON: 20}  # shorter ones are mostly parts
-_HEADER = ("stem", "metres_per_pixel")
+HEADER = ("stem", "metres_per_pixel")  # the columns every scale table has
 
 
 @dataclass(frozen=True)
@@ -69,8 +66,8 @@ def read_scales(path: str | Path) -> dict[str, float]:
     try:
         with path.open(newline="") as f:
             reader = csv.DictReader(f)
-            if reader.fieldnames is None or not set(_HEADER) <= set(reader.fieldnames):
-                raise RisklandError(f"{path}: a scale table needs the columns {', '.join(_HEADER)}, got {reader.fieldnames}")
+            if reader.fieldnames is None or not set(HEADER) <= set(reader.fieldnames):
+                raise RisklandError(f"{path}: a scale table needs the columns {', '.join(HEADER)}, got {reader.fieldnames}")
             scales: dict[str, float] = {}
             for line, row in enumerate(reader, start=2):
                 stem = (row["stem"] or "").strip()
@@ -99,31 +96,3 @@ def check_covers(path: str | Path, scales: dict[str, float], stems: list[str]) -
             [f"{len(extra)} stem(s) match no image: {', '.join(extra[:5])}"] if extra else []
         )
         raise RisklandError(f"{path}: the scale table has {len(scales)} rows for {len(stems)} images; " + "; ".join(parts))
-
-
-def main(argv: list[str] | None = None) -> int:
-    from riskland.training.data import load_image_mask_folder
-
-    parser = argparse.ArgumentParser(prog="python -m riskland.training.scales", description="Estimate each image's ground scale from objects of known size.")
-    parser.add_argument("folder")
-    parser.add_argument("encoding")
-    parser.add_argument("--out", required=True, help="CSV to write: stem, metres_per_pixel, method")
-    args = parser.parse_args(argv)
-    pairs = load_image_mask_folder(args.folder, args.encoding, 1.0)
-    estimates = {p.name.split("/", 1)[1]: estimate_scale(p.labels) for p in pairs}
-    known = [e.metres_per_pixel for e in estimates.values() if e.metres_per_pixel is not None]
-    if not known:
-        raise RisklandError(f"{args.folder}: no image shows a whole object of known size")
-    fallback = float(np.median(known))
-    with open(args.out, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow((*_HEADER, "method"))
-        for stem, e in estimates.items():
-            value, method = (e.metres_per_pixel, e.method) if e.metres_per_pixel is not None else (fallback, "the median of the others")
-            writer.writerow((stem, f"{value:.4f}", method))
-    print(f"wrote {args.out}: {len(estimates)} images, {len(known)} from objects, median {fallback:.4f} m/px")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -23,6 +23,8 @@ from riskland.errors import RisklandError
 from riskland.perception.segmenter import ModelMeta, build_network, save_checkpoint
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 from riskland.training.imagenet import load_imagenet_encoder
+from riskland.training.pretrain import load_pretrained
+from riskland.training.tensors import to_tensors
 
 # Rare and critical classes weigh more: missing a person costs more than missing a lawn.
 _CLASS_WEIGHT = {Cls.VEHICLE: 3.0, Cls.PERSON: 4.0, Cls.BIKE: 4.0, Cls.OBSTACLE: 2.0}
@@ -56,14 +58,6 @@ class TrainConfig:
     balance: str = "source"  # how real images are drawn: each source alike, or each image alike
 
 
-def to_tensors(pairs: list[tuple[np.ndarray, np.ndarray]], meta: ModelMeta) -> tuple[torch.Tensor, torch.Tensor]:
-    """Normalised NCHW RGB input and int64 targets from (BGR image, labels) pairs."""
-    images, labels = zip(*pairs)
-    x = np.stack(images).astype(np.float32)[..., ::-1] / 255.0  # BGR -> RGB
-    x = (x - np.array(meta.mean_rgb, np.float32)) / np.array(meta.std_rgb, np.float32)
-    return torch.from_numpy(np.ascontiguousarray(x.transpose(0, 3, 1, 2))), torch.from_numpy(np.stack(labels).astype(np.int64))
-
-
 def train(
     config: TrainConfig,
     out_dir: str | Path,
@@ -85,8 +79,6 @@ def train(
     meta = ModelMeta(input_hw=config.input_hw, widths=config.widths, trained_on=trained_on, encoder=config.encoder)
     model = build_network(meta)
     if config.init:
-        from riskland.training.pretrain import load_pretrained  # pretrain builds on this module
-
         if not isinstance(model, UNet):
             raise RisklandError(f"--init: `riskland pretrain` weights are for the scratch U-Net, not the {config.encoder} encoder")
         load_pretrained(config.init, model)
