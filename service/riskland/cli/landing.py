@@ -1,0 +1,153 @@
+"""Commands that fly the core in the emulator: `bench`, `demo` and `trials`."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+
+from riskland.config import Config, PerceptionConfig, load_config
+from riskland.errors import RisklandError
+from riskland.perception import SHIPPED_MODEL
+
+
+def _chosen_perception(config: Config, oracle: bool, model: str | None) -> PerceptionConfig:
+    """The configured perception, with --oracle or --model applied."""
+    return dataclasses.replace(
+        config.perception,
+        **({"segmenter": "oracle"} if oracle else {}),
+        **({"model": model, "segmenter": "network"} if model else {}),
+    )
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from riskland.bench.core import bench_report, format_report
+
+    if args.frames < 200:
+        raise RisklandError(f"--frames: at least 200 frames give a stable p95, got {args.frames}")
+    config = load_config(args.config)
+    if args.e2e:
+        from riskland.bench.e2e import format_e2e_report, run_e2e_bench
+
+        if not args.standby_s > 0:
+            raise RisklandError(f"--standby-s: must be > 0, got {args.standby_s}")
+        if args.model:
+            config = dataclasses.replace(config, perception=dataclasses.replace(config.perception, model=args.model))
+        report = run_e2e_bench(config, args.autopilot, args.standby_s, progress=not args.json and sys.stderr.isatty())
+        print(json.dumps(report) if args.json else format_e2e_report(report))
+        return 0
+    if args.landings < 0:
+        raise RisklandError(f"--landings: must be ≥ 0, got {args.landings}")
+    report = bench_report(config, args.frames, args.threads, args.landings, progress=not args.json and sys.stderr.isatty(), model_path=args.model)
+    print(json.dumps(report) if args.json else format_report(report))
+    return 0
+
+
+def add_bench(sub: argparse._SubParsersAction) -> None:
+    bench = sub.add_parser("bench", help="time each stage of the landing core per frame")
+    bench.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    bench.add_argument("--frames", type=int, default=300, help="frames to time (≥ 200; default 300)")
+    bench.add_argument("--threads", type=int, default=2, help="OpenCV threads (default 2, a small companion computer)")
+    bench.add_argument("--landings", type=int, default=3, help="whole emulated landings to time (default 3; 0 skips)")
+    bench.add_argument("--model", default=str(SHIPPED_MODEL), help="segmentation model to time (default: models/riskland-unet.onnx)")
+    bench.add_argument("--config", help="TOML configuration (default: built-in defaults)")
+    bench.add_argument("--e2e", action="store_true",
+                       help="instead: fly riskland serve against the MAVLink test vehicle, for frame→setpoint latency, setpoint intervals and STANDBY CPU")
+    bench.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="--e2e: the test vehicle's dialect (default px4)")
+    bench.add_argument("--standby-s", type=float, default=20.0, help="--e2e: seconds of STANDBY to measure the CPU over, per setting (default 20)")
+    bench.set_defaults(func=_cmd_bench)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from riskland.evaluation.demo import run_demo
+    from riskland.emulation.scene import load_scene
+    from riskland.emulation.synthetic import generate_scene
+    from riskland.geometry import Pose
+    from riskland.emulation.segmenters import open_segmenter
+
+    config = load_config(args.config)
+    perception = _chosen_perception(config, args.oracle, args.model)
+    scene = load_scene(args.scene) if args.scene else generate_scene(args.seed)
+    if scene.labels is None and perception.segmenter == "oracle":
+        raise RisklandError(f"scene {scene.name!r} has no labels for the oracle to read: give it a labels image, or use the network")
+    if args.static:
+        scene = scene.static()
+    north, east, altitude = args.start
+    if not (altitude > 0 and math.isfinite(north) and math.isfinite(east)):
+        raise RisklandError(f"--start: need finite X Y and an altitude > 0, got {north} {east} {altitude}")
+    half_ns, half_ew = (e / 2 for e in scene.extent_m)
+    if abs(north) > half_ns or abs(east) > half_ew:
+        raise RisklandError(f"--start: ({north}, {east}) is outside the scene (±{half_ns:.0f} m north, ±{half_ew:.0f} m east)")
+    segmenter = open_segmenter(perception)
+    out = run_demo(
+        scene, Pose.at(north, east, altitude), config, segmenter, Path(args.out),
+        seed=args.seed, controlled=not args.baseline, progress=not args.quiet,
+    )
+    r = out.result.summary()
+    if not r["landed"]:
+        verdict = "did not land"
+    elif r["success"] is None:
+        verdict = "landed (the scene has no labels to judge the spot by)"
+    else:
+        verdict = "landed safely" if r["success"] else "landed on a hazard"
+    hazard = "beyond 20 m" if r["nearest_hazard_m"] is None else f"{r['nearest_hazard_m']} m"
+    print(f"{verdict}: touchdown at {r['touchdown_xy_m']} m after {r['time_s']} s (nearest hazard {hazard}), {r['wall_s']} s wall")
+    print(f"wrote {out.video}, {out.trajectory}, {out.summary}")
+    return 0
+
+
+def add_demo(sub: argparse._SubParsersAction) -> None:
+    demo = sub.add_parser("demo", help="fly one emulated emergency landing and write a video, a plot and a summary")
+    demo.add_argument("--scene", help="scene manifest (TOML) or folder; default: the built-in synthetic scene")
+    demo.add_argument("--seed", type=int, default=0, help="seed of the synthetic scene and the flight (default 0)")
+    demo.add_argument("--out", default="riskland-demo", help="output folder (default ./riskland-demo)")
+    demo.add_argument("--start", type=float, nargs=3, default=(0.0, 0.0, 40.0), metavar=("X", "Y", "ALT"),
+                      help="start north and east of the scene centre, and altitude, in metres (default 0 0 40)")
+    demo.add_argument("--static", action="store_true", help="freeze the scene at t = 0")
+    demo.add_argument("--baseline", action="store_true", help="fly the uncontrolled baseline (random spot) instead")
+    demo.add_argument("--model", help="segment with this network file (default: the shipped models/riskland-unet.onnx)")
+    demo.add_argument("--oracle", action="store_true", help="read the scene's labels instead of segmenting (the upper bound)")
+    demo.add_argument("--config", help="TOML configuration (default: built-in defaults)")
+    demo.add_argument("--quiet", action="store_true", help="no progress bar")
+    demo.set_defaults(func=_cmd_demo)
+
+
+def _cmd_trials(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from riskland.evaluation.trials import parse_configs, run_study
+
+    config = load_config(args.config)
+    configs = parse_configs(args.configs)
+    config = dataclasses.replace(config, perception=_chosen_perception(config, args.oracle, args.model))
+    command = "riskland trials " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["trials"] else "riskland trials"
+    paths = run_study(args.scenes, configs, args.trials, args.seed, args.truth, config, args.jobs, Path(args.out), command, progress=sys.stderr.isatty(), cluster=args.cluster)
+    print((Path(args.out) / "table.md").read_text(), end="")
+    for path in paths.values():
+        print(f"wrote {path}")
+    return 0
+
+
+def add_trials(sub: argparse._SubParsersAction) -> None:
+    from riskland.evaluation import TRUTHS, default_jobs
+
+    trials = sub.add_parser("trials", help="the paper's landing benchmark: SU/SC/DU/DC over scenes, judged by a metric camera")
+    trials.add_argument("scenes", nargs="+", metavar="SCENE", help="scene manifests or folders, or builtin[:SEED] (the synthetic block)")
+    trials.add_argument("--configs", default="SU,SC,DU,DC", help="configurations to fly (default SU,SC,DU,DC)")
+    trials.add_argument("--trials", type=int, default=100, help="random starts per scene, shared by its configurations (default 100)")
+    trials.add_argument("--seed", type=int, default=0, help="seed of the starts and the flights (default 0)")
+    trials.add_argument("--truth", choices=TRUTHS, default="metric-camera", help="the reference: C_M's segmented view (Table 1) or the scene's labels (Table 2)")
+    which = trials.add_mutually_exclusive_group()
+    which.add_argument("--oracle", action="store_true", help="segment with the scene's labels (the upper bound)")
+    which.add_argument("--model", help="segment with this network file (default: the shipped one)")
+    trials.add_argument("--jobs", type=int, default=default_jobs(), help=f"trials flown at once, one process each (default: the cores, {default_jobs()})")
+    trials.add_argument(
+        "--cluster", metavar="tcp://HOST:PORT", help="fly the trials on this Dask distributed scheduler instead of local processes (pip install 'riskland[cluster]')"
+    )
+    trials.add_argument("--out", default="riskland-trials", help="output folder (default ./riskland-trials)")
+    trials.add_argument("--config", help="TOML configuration (default: built-in defaults)")
+    trials.set_defaults(func=_cmd_trials)
