@@ -15,7 +15,7 @@ def test_the_fast_descent_keeps_within_the_autopilots_descent_limit(tmp_path: Pa
     from inprocess import land_once
 
     async def rates(daemon: Daemon) -> tuple[float, float]:
-        return daemon.config.descent.fast_rate_m_s, daemon.lander.config.descent.fast_rate_m_s
+        return daemon.config.descent.fast_rate_m_s, daemon.control.lander.config.descent.fast_rate_m_s
 
     assert Config().descent.fast_rate_m_s > Config().descent.rate_m_s > 1.5
     landing, (configured, flown) = land_once(tmp_path / "logs", after=rates)

@@ -184,14 +184,14 @@ def test_the_daemon_notifies_systemd_through_a_landing_and_its_pings_stop_when_t
 
     async def stall(daemon) -> tuple[float, float]:
         await asyncio.sleep(1.0)
-        step = daemon._control_step
+        step = daemon.control.step
 
         def stuck() -> None:  # one control step that never ends in time: a hung pipeline
-            daemon._control_step = step
+            daemon.control.step = step
             time.sleep(stall_s)
 
         stalled_at = time.monotonic()
-        daemon._control_step = stuck
+        daemon.control.step = stuck
         await asyncio.sleep(stall_s + 1.5)
         return stalled_at, stalled_at + stall_s
 

@@ -116,7 +116,7 @@ async def until_ready(daemon: Daemon, run: asyncio.Task) -> None:
     """Until the daemon could take the vehicle over."""
 
     def ready() -> bool:
-        return daemon.commander is not None and daemon.tracker.takeover_refusal(daemon.clock(), daemon.config.triggers.min_altitude_m, 1.0) is None
+        return daemon.control.commander is not None and daemon.tracker.takeover_refusal(daemon.clock(), daemon.config.triggers.min_altitude_m, 1.0) is None
 
     late = f"the daemon was not ready to take over the test vehicle within {_READY_TIMEOUT_S:g} s"
     await _until(run, ready, _READY_TIMEOUT_S, "the daemon stopped before it was ready", late)

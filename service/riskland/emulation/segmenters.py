@@ -9,7 +9,10 @@ from riskland.perception import SHIPPED_MODEL
 from riskland.perception.segmenter import NetworkSegmenter
 
 
-def open_segmenter(perception: PerceptionConfig) -> NetworkSegmenter | LabelSegmenter:
+Segmenter = NetworkSegmenter | LabelSegmenter
+
+
+def open_segmenter(perception: PerceptionConfig) -> Segmenter:
     """The trained network (the shipped one unless `perception.model` says otherwise) or the
     label-reading oracle."""
     if perception.segmenter == "oracle":

@@ -1,0 +1,74 @@
+"""Every MAVLink message the link hands over, and what the triggers make of it. A failsafe in
+STANDBY is accepted only while the vehicle may be taken over (armed, in the air, high enough,
+with fresh telemetry); a cancel counts while riskland is in control or touching down. Each
+trigger is written to the flight log, and a command gets its COMMAND_ACK. What is accepted
+waits here for the control task's next step."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+from pymavlink.dialects.v20 import all as mavlink
+
+from riskland.config import Config
+from riskland.control.lander import CONTROLLING, State
+from riskland.vehicle.link import AutopilotLink
+from riskland.vehicle.telemetry import TelemetryTracker
+from riskland.vehicle.triggers import Action, Trigger, TriggerMonitor
+
+log = logging.getLogger("riskland")
+
+
+class TriggerHandler:
+    def __init__(self, config: Config, tracker: TelemetryTracker, link: AutopilotLink, state: Callable[[], State], event: Callable[..., None]) -> None:
+        self.config, self.tracker, self.link = config, tracker, link
+        self._state, self._event = state, event
+        ids = config.link
+        self.monitor = TriggerMonitor(config.triggers, ids.system_id, ids.component_id, ids.autopilot_system_id)
+        self.failsafe: Trigger | None = None  # accepted, not yet taken by the control task
+        self.cancel = False
+
+    def take(self) -> tuple[Trigger | None, bool]:
+        """The failsafe and the cancel that came since the last call."""
+        taken = self.failsafe, self.cancel
+        self.failsafe, self.cancel = None, False
+        return taken
+
+    def takeover_refusal(self, now: float) -> str | None:
+        return self.tracker.takeover_refusal(now, self.config.triggers.min_altitude_m, self.config.lander.telemetry_timeout_s)
+
+    def on_message(self, msg: Any, t: float) -> None:
+        problem = self.tracker.feed(msg, t)
+        if problem and str(self.tracker.rejected).rstrip("0") == "1":  # the 1st, 10th, 100th…: a flood stays readable
+            log.warning("refused telemetry (%d so far): %s", self.tracker.rejected, problem)
+        if msg.get_type() == "STATUSTEXT" and self.tracker.from_autopilot(msg):
+            log.info("autopilot says: %s", msg.text)
+        trigger = self.monitor.feed(msg, t)
+        if trigger is not None:
+            self.on_trigger(trigger)
+
+    def on_trigger(self, trigger: Trigger) -> None:
+        state = self._state()
+        result = mavlink.MAV_RESULT_ACCEPTED
+        if trigger.action is Action.REFUSE:
+            result = mavlink.MAV_RESULT_DENIED
+            log.warning("ignored: %s", trigger.describe())
+        elif trigger.action is Action.CANCEL:
+            if state in CONTROLLING or state is State.TOUCHDOWN:
+                self.cancel = True
+                log.warning("cancel: %s", trigger.describe())
+            else:
+                log.info("cancel with nothing to cancel (%s): %s", state.value, trigger.describe())
+        elif state is State.STANDBY and self.failsafe is None:
+            refusal = self.takeover_refusal(trigger.t)
+            if refusal:
+                result = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+                log.warning("no takeover (%s): %s", refusal, trigger.describe())
+            else:
+                self.failsafe = trigger
+                log.warning("failsafe: %s", trigger.describe())
+        self._event("trigger", action=trigger.action.value, trigger_kind=trigger.kind, source=list(trigger.source), detail=trigger.detail, state=state.value, result=result)
+        if trigger.command is not None:
+            self.link.send_ack(trigger.command, result, trigger.source)
