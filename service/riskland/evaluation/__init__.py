@@ -1,5 +1,7 @@
-"""The paper's landing metrics, judged by a metric camera, and the SU/SC/DU/DC trials. This
-module stays light: the command line reads its choices before anything heavy is imported."""
+"""The paper's landing metrics, judged by a metric camera or a scene's labels, the SU/SC/DU/DC
+trials and their report, and `riskland demo`. It may import the foundations, the core,
+`emulation/` and `records/`. This module stays light: the command line reads its choices before
+anything heavy is imported."""
 
 import os
 

@@ -1,4 +1,6 @@
-"""Perception: class set, class→risk tables and segmenters."""
+"""Perception, as flight loads it: the class set, class→risk tables, the networks and the
+segmenter that runs them, and tiling. It may import the foundations and `risk/`; never the
+emulator or training, so that flight stays small (tests/test_layers.py checks what it loads)."""
 
 import sys
 from pathlib import Path
