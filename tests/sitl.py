@@ -404,7 +404,7 @@ def fly_nominal_landing(flight: Flight, tmp: Path) -> dict:
     assert truth.success, f"touchdown at {touchdown} is {truth.nearest_hazard_m} m from a hazard in the scene's labels"
     assert 0 < record["takeover_latency_s"] < TAKEOVER_LIMIT_S
     measured = {**record, "takeover_s": takeover_s, "config": str(shipped or "written for the test")}
-    (tmp / "measured.json").write_text(json.dumps(measured, indent=1))  # what the README reports
+    (tmp / "measured.json").write_text(json.dumps(measured, indent=1))  # what docs/sitl.md reports
     return measured
 
 

@@ -52,8 +52,8 @@ def test_the_console_script_is_installed() -> None:
     assert result.stdout.strip() == mermaid_diagram()
 
 
-def test_the_readme_shows_the_state_machine_as_it_is() -> None:
-    assert mermaid_diagram() in (ROOT / "README.md").read_text()
+def test_the_docs_show_the_state_machine_as_it_is() -> None:
+    assert mermaid_diagram() in (ROOT / "docs" / "method.md").read_text()
 
 
 def test_serve_with_no_autopilot_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -104,3 +104,12 @@ def test_serve_stops_at_once_on_sigterm_while_it_waits_for_the_autopilot(tmp_pat
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == 0 and time.monotonic() - t < 5
     proc.stderr.close()
+
+
+def test_the_cli_reference_page_is_the_parsers_own_help() -> None:
+    from riskland.cli.reference import markdown
+
+    page = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    assert page == markdown(), "docs/cli.md is stale: run `python -m riskland.cli.reference > docs/cli.md`"
+    for command in ("serve", "trials", "bench", "install-service"):
+        assert f"## `riskland {command}`" in page

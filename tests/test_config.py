@@ -93,14 +93,14 @@ def test_every_default_is_inside_its_own_range() -> None:
     config_from_dict(tomllib.loads(defaults_toml()))
 
 
-def test_the_readme_table_lists_every_key_as_the_schema_does() -> None:
+def test_the_docs_table_lists_every_key_as_the_schema_does() -> None:
     from riskland.config import reference_markdown
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    page = (Path(__file__).resolve().parents[1] / "docs" / "configuration.md").read_text(encoding="utf-8")
     start, end = "<!-- config-table:start -->\n", "<!-- config-table:end -->"
-    assert start in readme and end in readme, "the README lost its configuration table's markers"
-    table = readme[readme.index(start) + len(start) : readme.index(end)]
-    assert table == reference_markdown(), "the README's configuration table is stale: paste `riskland config --markdown` between its markers"
+    assert start in page and end in page, "docs/configuration.md lost its configuration table's markers"
+    table = page[page.index(start) + len(start) : page.index(end)]
+    assert table == reference_markdown(), "docs/configuration.md's table is stale: paste `riskland config --markdown` between its markers"
 
 
 def test_units_come_from_the_key_names() -> None:

@@ -489,7 +489,7 @@ def key_unit(name: str) -> str:
 
 
 def reference_markdown() -> str:
-    """Every key as a Markdown table: key, default, unit, range and meaning (the README's)."""
+    """Every key as a Markdown table: key, default, unit, range and meaning (docs/configuration.md's)."""
     lines = ["| key | default | unit | range | meaning |", "|---|---|---|---|---|"]
     for section, f in _documented_fields():
         doc = f.metadata["doc"].replace("|", "\\|")

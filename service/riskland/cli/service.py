@@ -150,7 +150,7 @@ def _cmd_config(args: argparse.Namespace) -> int:
 def add_config(sub: argparse._SubParsersAction) -> None:
     config = sub.add_parser("config", help="print the documented default configuration, or check a file")
     config.add_argument("--check", metavar="FILE", help="validate FILE and report the first key at fault")
-    config.add_argument("--markdown", action="store_true", help="print every key as a Markdown table (the README's Configuration table)")
+    config.add_argument("--markdown", action="store_true", help="print every key as a Markdown table (docs/configuration.md)")
     config.set_defaults(func=_cmd_config)
 
 

@@ -114,7 +114,7 @@ MODE_COMMAND = {"land": Command.LAND, "hold": Command.HOLD}
 
 
 def mermaid_diagram() -> str:
-    """The transition table as a Mermaid state diagram (the README shows this)."""
+    """The transition table as a Mermaid state diagram (docs/method.md shows this)."""
     lines = ["stateDiagram-v2", "    [*] --> STANDBY"]
     for source, transitions in TRANSITIONS.items():
         for event, target in transitions.items():
