@@ -2,10 +2,11 @@ import numpy as np
 import pytest
 
 from riskland.perception.classes import Cls, load_risk_table
-from riskland.training.mappings import ENCODINGS, IGNORE, ColourEncoding, IndexEncoding
+from riskland.perception.encodings import ENCODINGS, IGNORE, ColourEncoding, IndexEncoding
 
-# Class counts of each dataset, as ../shared/data/PALETTES.txt lists them.
-SOURCE_CLASSES = {"sdd": 24, "udd5": 5, "udd6": 6, "uavid": 8, "aeroscapes": 12, "isprs": 7, "loveda": 8, "floodnet": 10, "dronedeploy": 6}
+# Class counts of each dataset, as ../shared/data/PALETTES.txt lists them (Y-Net's maps: their
+# PROVENANCE.txt in stanford_drone/semantic/).
+SOURCE_CLASSES = {"sdd": 24, "udd5": 5, "udd6": 6, "uavid": 8, "aeroscapes": 12, "isprs": 7, "loveda": 8, "floodnet": 10, "dronedeploy": 6, "ynet": 6}
 SOURCE_CLASSES["riskland"] = len(Cls)  # its own masks, as riskland segment writes them
 VALID = {int(c) for c in Cls} | {IGNORE}
 
@@ -62,3 +63,14 @@ def test_a_mask_of_the_wrong_shape_is_refused() -> None:
         ENCODINGS["isprs"].to_internal(np.zeros((4, 4, 3), np.uint8))
     with pytest.raises(ValueError, match="RGB colour"):
         ENCODINGS["uavid"].to_internal(np.zeros((4, 4), np.uint8))
+
+
+def test_the_ynet_maps_keep_hazards_hazards_and_terrain_safe() -> None:
+    """Structure and trees are high risk, terrain (lawn and bare ground) a safe class, pavement
+    and road the open paving between; unlabelled is ignored, not taken for ground."""
+    risk = load_risk_table()
+    mapped = dict(ENCODINGS["ynet"].classes)
+    assert mapped["unlabelled"] == IGNORE
+    assert risk[Cls(mapped["structure"])] >= 3 and risk[Cls(mapped["tree"])] >= 3
+    assert risk[Cls(mapped["terrain"])] <= 1
+    assert risk[Cls(mapped["pavement"])] == risk[Cls(mapped["road"])] == 2

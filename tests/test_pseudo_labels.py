@@ -9,7 +9,7 @@ import torch
 from riskland.cli import main
 from riskland.perception.classes import Cls
 from riskland.training.data import load_image_mask_folder
-from riskland.training.mappings import IGNORE
+from riskland.perception.encodings import IGNORE
 from riskland.training.pseudo_labels import pseudo_label
 from riskland.perception.segmenter import ModelMeta, save_checkpoint
 from riskland.perception.unet import UNet

@@ -8,7 +8,7 @@ import pytest
 import torch
 from riskland.perception.classes import Cls
 from riskland.perception.segmenter import ModelError
-from riskland.training.mappings import IGNORE
+from riskland.perception.encodings import IGNORE
 from riskland.training.teacher import (
     CITYSCAPES_CLASSES,
     CITYSCAPES_TO_RISKLAND,

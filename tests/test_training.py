@@ -7,7 +7,7 @@ import pytest
 from riskland.perception.classes import Cls, load_risk_table, risk_lut
 from riskland.training.data import LabelledImage, SampleSpec, load_image_mask_folder, load_real_pairs, real_sample, samples
 from riskland.training.evaluate import evaluate
-from riskland.training.mappings import IGNORE
+from riskland.perception.encodings import IGNORE
 from riskland.perception.segmenter import ModelMeta, load_model
 from riskland.training.tensors import to_tensors
 from riskland.training.train import TrainConfig, class_weights, train

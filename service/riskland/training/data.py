@@ -22,7 +22,7 @@ from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import NO_GROUND, Cls
-from riskland.training.mappings import ENCODINGS, IGNORE, ISPRS, LOVEDA
+from riskland.perception.encodings import ENCODINGS, IGNORE, ISPRS, LOVEDA
 from riskland.training.scales import check_covers, read_scales
 
 _IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}

@@ -16,7 +16,7 @@ import numpy as np
 
 from riskland.perception.classes import Cls
 from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews
-from riskland.training.mappings import IGNORE
+from riskland.perception.encodings import IGNORE
 
 _EVAL_GSD_M = 0.08  # about 15 m up with the default camera and a 320-wide input
 

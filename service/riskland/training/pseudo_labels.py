@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import torch
 
-from riskland.training.mappings import IGNORE
+from riskland.perception.encodings import IGNORE
 from riskland.perception.segmenter import ModelMeta
 from riskland.perception.tiling import TRAINED_GSD_M
 from riskland.training.tensors import to_tensors

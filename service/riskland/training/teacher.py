@@ -29,7 +29,7 @@ from torch import nn
 
 from riskland.perception.classes import Cls, load_risk_table, risk_lut
 from riskland.perception.segmenter import ModelError, ModelMeta, read_torch_file
-from riskland.training.mappings import IGNORE, IndexEncoding
+from riskland.perception.encodings import IGNORE, IndexEncoding
 
 _C = Cls
 

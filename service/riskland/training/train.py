@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from riskland.perception.classes import Cls
 from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews, cut_objects, samples
-from riskland.training.mappings import IGNORE
+from riskland.perception.encodings import IGNORE
 from riskland.errors import RisklandError
 from riskland.perception.segmenter import ModelMeta, build_network, save_checkpoint
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet

@@ -1,4 +1,5 @@
-"""Mappings from the common aerial segmentation datasets into riskland's class set.
+"""Mappings from the common aerial segmentation datasets into riskland's class set: what training
+reads its masks through, and what a scene's `labels_encoding` maps its labels with at load.
 
 Encodings are those of `../shared/data/PALETTES.txt`. A source class that mixes two of riskland's
 classes that differ in risk maps to IGNORE, so training neither teaches that trees are safe nor
@@ -129,6 +130,16 @@ UAVID = ColourEncoding(
     ),
 )
 
+# Y-Net's hand-drawn maps of the Stanford Drone Dataset's reference frames (Mangalam et al., ICCV
+# 2021; ../shared/data/stanford_drone/semantic/PROVENANCE.txt). Terrain is lawn and bare ground
+# alike, so it takes the riskier of the two, as DroneDeploy's ground does. The maps draw no
+# people, bikes or cars, and a canopy over a path is often drawn as the pavement below it: what
+# the maps leave out is the trainer's to guard against, not the encoding's.
+YNET = IndexEncoding(
+    "Y-Net SDD semantic maps",
+    (("unlabelled", IGNORE), ("pavement", _C.SIDEWALK), ("road", _C.PAVED), ("structure", _C.BUILDING), ("terrain", _C.SOIL), ("tree", _C.TREE)),
+)
+
 # riskland's own ids, as `riskland segment --out` and `riskland pseudo-label` write them.
 RISKLAND = IndexEncoding("riskland", tuple((c.name.lower(), int(c)) for c in _C))
 
@@ -142,5 +153,6 @@ ENCODINGS: dict[str, IndexEncoding | ColourEncoding] = {
     "loveda": LOVEDA,
     "floodnet": FLOODNET,
     "dronedeploy": DRONEDEPLOY,
+    "ynet": YNET,
     "riskland": RISKLAND,
 }
