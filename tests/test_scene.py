@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from riskland.emulation.scene import Scene, SceneError, load_scene, metres_per_pixel_from_altitude
+from riskland.perception.classes import NO_GROUND, Cls
 from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 
 
@@ -60,10 +61,51 @@ def test_a_bad_manifest_is_a_clear_error(tmp_path: Path, image_file: Path, manif
     assert message in str(err.value)
 
 
-def test_labels_of_the_wrong_size_are_refused(tmp_path: Path, image_file: Path) -> None:
+@pytest.mark.parametrize("encoding", ["", 'labels_encoding = "ynet"\n'])
+def test_labels_of_the_wrong_size_are_refused_naming_the_manifest_and_the_key(tmp_path: Path, image_file: Path, encoding: str) -> None:
     cv2.imwrite(str(tmp_path / "labels.png"), np.zeros((10, 10), np.uint8))
-    with pytest.raises(SceneError, match="labels are"):
-        load_scene(_write(tmp_path / "s.toml", 'background = "ground.png"\nmetres_per_pixel = 0.1\nlabels = "labels.png"\n'))
+    with pytest.raises(SceneError, match=r"s\.toml: labels: .*labels\.png is 10×10 px, the background 160×90 px"):
+        load_scene(_write(tmp_path / "s.toml", 'background = "ground.png"\nmetres_per_pixel = 0.1\nlabels = "labels.png"\n' + encoding))
+
+
+def test_labels_in_a_datasets_encoding_are_mapped_at_load(tmp_path: Path, image_file: Path) -> None:
+    """Y-Net's ids 0-5 (unlabelled, pavement, road, structure, terrain, tree) become riskland's
+    classes as the scene loads; unlabelled ground is unknown, never safe."""
+    ynet = np.zeros((90, 160), np.uint8)
+    for source_id in range(6):
+        ynet[:, source_id * 20 : (source_id + 1) * 20] = source_id
+    ynet[:, 120:] = 9  # an id Y-Net does not define
+    cv2.imwrite(str(tmp_path / "map.png"), ynet)
+    scene = load_scene(_write(tmp_path / "s.toml", 'background = "ground.png"\nmetres_per_pixel = 0.1\nlabels = "map.png"\nlabels_encoding = "ynet"\n'))
+    assert scene.labels is not None and scene.labels.shape == (90, 160)
+    expected = [Cls.UNKNOWN, Cls.SIDEWALK, Cls.PAVED, Cls.BUILDING, Cls.SOIL, Cls.TREE, Cls.UNKNOWN]
+    assert [int(scene.labels[0, c]) for c in (0, 20, 40, 60, 80, 100, 130)] == [int(c) for c in expected]
+
+
+def test_labels_in_riskland_ids_are_read_as_they_are(tmp_path: Path, image_file: Path) -> None:
+    ids = np.full((90, 160), int(Cls.GRASS), np.uint8)
+    ids[:, :10] = NO_GROUND
+    cv2.imwrite(str(tmp_path / "labels.png"), ids)
+    for extra in ("", 'labels_encoding = "riskland"\n'):
+        scene = load_scene(_write(tmp_path / "s.toml", 'background = "ground.png"\nmetres_per_pixel = 0.1\nlabels = "labels.png"\n' + extra))
+        assert scene.labels is not None and np.array_equal(scene.labels, ids)
+
+
+@pytest.mark.parametrize(
+    ("lines", "message"),
+    [
+        ('labels = "map.png"\nlabels_encoding = "ynett"\n', "labels_encoding: unknown encoding 'ynett' (known: "),
+        ('labels = "map.png"\nlabels_encoding = 3\n', "labels_encoding: unknown encoding 3"),
+        ('labels_encoding = "ynet"\n', "labels_encoding: given without labels"),
+        ('labels = "colour.png"\nlabels_encoding = "ynet"\n', "labels: "),
+    ],
+)
+def test_a_bad_labels_encoding_is_a_named_error(tmp_path: Path, image_file: Path, lines: str, message: str) -> None:
+    cv2.imwrite(str(tmp_path / "map.png"), np.zeros((90, 160), np.uint8))
+    cv2.imwrite(str(tmp_path / "colour.png"), np.zeros((90, 160, 3), np.uint8))  # not ids: a picture of them
+    with pytest.raises(SceneError, match="s.toml") as err:
+        load_scene(_write(tmp_path / "s.toml", 'background = "ground.png"\nmetres_per_pixel = 0.1\n' + lines))
+    assert message in str(err.value)
 
 
 def test_an_unreadable_video_is_a_clear_error(tmp_path: Path) -> None:

@@ -128,6 +128,38 @@ def test_the_stanford_manifests_load_their_frames_and_tracks_at_their_scale() ->
         assert len(scene.agents_at(10.0).boxes) != 0 or len(scene.agents_at(0.0).boxes) != 0
 
 
+def _deep_inside(scene, classes) -> tuple[float, float]:  # noqa: ANN001
+    """The point of the scene farthest from anything but `classes`, as (north, east) metres."""
+    import cv2
+    import numpy as np
+
+    inside = np.isin(scene.labels, [int(c) for c in classes]).astype(np.uint8)
+    inside[[0, -1], :] = inside[:, [0, -1]] = 0  # the scene's edge is an edge too
+    distance = cv2.distanceTransform(inside, cv2.DIST_L2, 5)
+    row, col = np.unravel_index(int(np.argmax(distance)), distance.shape)
+    assert distance[row, col] * scene.metres_per_pixel > 2.0  # well clear of any edge
+    north, east = scene.grid.to_ground(np.array([col, row], float))
+    return float(north), float(east)
+
+
+@pytest.mark.skipif(not (ROOT.parent / "shared" / "data" / "stanford_drone").is_dir(), reason="../shared/data/stanford_drone is not beside this checkout")
+def test_the_labels_call_a_touchdown_on_a_mapped_tree_a_failure_and_one_on_open_lawn_a_success() -> None:
+    """hyang_video8 judged by its hand-drawn map: the tree crowns are hazards whatever the network
+    reads there, and the middle of its lawn is safe ground."""
+    from riskland.emulation.scene_camera import SceneCamera
+    from riskland.evaluation.trials import _Judge
+    from riskland.perception.classes import Cls
+
+    scene = open_trial_scene(str(ROOT / "scenes" / "stanford" / "hyang_video8.toml")).static()
+    assert scene.labels is not None
+    judge = _Judge(Config(), "labels")
+    camera = SceneCamera(scene, judge.camera)
+    on_tree = judge.touchdown(camera, _deep_inside(scene, [Cls.TREE]), 0.0, 0.0)
+    assert not on_tree.success and on_tree.risk_pct > 90
+    on_lawn = judge.touchdown(camera, _deep_inside(scene, [Cls.SOIL]), 0.0, 0.0)
+    assert on_lawn.success and on_lawn.proximity_m > 1.0
+
+
 def test_a_scene_with_tracks_but_no_labels_is_judged_by_the_agents_boxes(tmp_path: Path) -> None:
     """Labels as the truth over a scene with only agent tracks: the agents are the hazards, and
     the report says so."""

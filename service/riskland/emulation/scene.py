@@ -1,7 +1,8 @@
 """A Scene: nadir aerial ground truth for the emulator (the format DESIGN.md describes).
 
 A scene has a background (an image, or a video played in time), its scale, optional per-pixel
-labels (internal class ids) and optional moving agents. The world origin is the centre of the
+labels and optional moving agents. Labels are riskland's class ids, or a dataset's own, mapped at
+load when `labels_encoding` names the dataset (`ynet` for the Stanford campus maps). The world origin is the centre of the
 background, north up and east right, so a scene is a GroundGrid of `metres_per_pixel`.
 
 The scale is either `metres_per_pixel`, or VIVA-SAFELAND's convention: the altitude the video
@@ -23,11 +24,13 @@ import numpy as np
 from riskland.config import read_toml
 from riskland.emulation.agents import AgentBoxes, AgentTracks
 from riskland.errors import RisklandError
+from riskland.perception.classes import Cls
+from riskland.perception.encodings import ENCODINGS, IGNORE, RISKLAND, ColourEncoding
 from riskland.geometry import GroundGrid
 
 DEFAULT_HFOV_DEG = 82.1
 _VIDEO_SUFFIXES = {".mp4", ".mov", ".avi", ".mkv", ".m4v", ".webm"}
-_MANIFEST_KEYS = {"name", "background", "metres_per_pixel", "altitude_m", "srt", "hfov_deg", "labels", "agents", "agents_fps"}
+_MANIFEST_KEYS = {"name", "background", "metres_per_pixel", "altitude_m", "srt", "hfov_deg", "labels", "labels_encoding", "agents", "agents_fps"}
 
 
 class SceneError(RisklandError):
@@ -163,6 +166,28 @@ def _number(data: dict[str, Any], key: str, source: Path) -> float:
     return float(value)
 
 
+def _labels(base: Path, data: dict[str, Any], manifest: Path, shape_px: tuple[int, int]) -> np.ndarray:
+    """The labels image in riskland's class ids: read as it is, then mapped from the dataset's
+    own ids when `labels_encoding` names one. Ground a dataset leaves unlabelled is UNKNOWN."""
+    labels_path = _file(base, data, "labels", manifest)
+    encoding_name = data.get("labels_encoding", "riskland")
+    encoding = ENCODINGS.get(encoding_name) if isinstance(encoding_name, str) else None
+    if encoding is None:
+        raise SceneError(f"{manifest}: labels_encoding: unknown encoding {encoding_name!r} (known: {', '.join(sorted(ENCODINGS))})")
+    colour = isinstance(encoding, ColourEncoding)
+    labels = cv2.imread(str(labels_path), cv2.IMREAD_COLOR if colour else cv2.IMREAD_UNCHANGED)
+    if labels is None or labels.dtype != np.uint8 or labels.ndim != (3 if colour else 2):
+        what = "an 8-bit colour image" if colour else "a single-channel 8-bit image of class ids"
+        raise SceneError(f"{manifest}: labels: {labels_path} must be {what} ({encoding.name})")
+    if labels.shape[:2] != shape_px:
+        raise SceneError(f"{manifest}: labels: {labels_path} is {labels.shape[1]}×{labels.shape[0]} px, the background {shape_px[1]}×{shape_px[0]} px")
+    if encoding is RISKLAND:
+        return labels
+    mapped = encoding.to_internal(labels[..., ::-1] if colour else labels)  # OpenCV reads BGR
+    mapped[mapped == IGNORE] = Cls.UNKNOWN
+    return mapped
+
+
 def load_scene(path: str | Path) -> Scene:
     """Load a scene from a TOML manifest, or from a folder holding `scene.toml`."""
     path = Path(path)
@@ -200,12 +225,9 @@ def load_scene(path: str | Path) -> Scene:
     else:
         mpp = metres_per_pixel_from_altitude(srt_altitude_m(_file(base, data, "srt", manifest)), width, hfov)
 
-    labels = None
-    if "labels" in data:
-        labels_path = _file(base, data, "labels", manifest)
-        labels = cv2.imread(str(labels_path), cv2.IMREAD_UNCHANGED)
-        if labels is None or labels.ndim != 2 or labels.dtype != np.uint8:
-            raise SceneError(f"{manifest}: labels: {labels_path} must be a single-channel 8-bit image of class ids")
+    labels = _labels(base, data, manifest, background.shape[:2]) if "labels" in data else None
+    if "labels_encoding" in data and labels is None:
+        raise SceneError(f"{manifest}: labels_encoding: given without labels")
     agents = AgentTracks.empty()
     if "agents" in data:
         fps = _number(data, "agents_fps", manifest) if "agents_fps" in data else 30.0

@@ -37,7 +37,7 @@ from riskland.emulation.synthetic import generate_scene
 from riskland.errors import RisklandError
 from riskland.evaluation import TRUTHS
 from riskland.evaluation.examples import ExampleLanding, example_landing
-from riskland.evaluation.metrics import METRIC_ALTITUDE_M, high_risk, high_risk_iou, metric_pose, touchdown_metrics, view_in_metric_camera
+from riskland.evaluation.metrics import METRIC_ALTITUDE_M, TouchdownMetrics, high_risk, high_risk_iou, metric_pose, touchdown_metrics, view_in_metric_camera
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
 from riskland.emulation.segmenters import open_segmenter
@@ -154,6 +154,11 @@ class _Judge:
             return high_risk(cv2.LUT(view.labels, self.lut), self.config.risk.high_level)
         return high_risk(self.segmenter.risk(view), self.config.risk.high_level)
 
+    def touchdown(self, camera: SceneCamera, touchdown_ne: tuple[float, float], yaw: float, t: float) -> TouchdownMetrics:
+        """The paper's touchdown metrics at a point, by this judge's reference."""
+        reference = self.reference(camera, Pose.at(*touchdown_ne, 0.1, yaw), t)
+        return touchdown_metrics(reference, self.camera.gsd_m(METRIC_ALTITUDE_M))
+
     def example(self, trial: Trial) -> ExampleLanding:
         """The trial flown again, as the report's example of its configuration."""
         dynamic, controlled = CONFIGS[trial.config]
@@ -190,8 +195,7 @@ class _Judge:
         }  # fmt: skip
         touchdown = None
         if result.landed and result.touchdown_ne is not None:
-            reference = self.reference(camera, Pose.at(*result.touchdown_ne, 0.1, yaw), result.time_s or 0.0)
-            touchdown = touchdown_metrics(reference, self.camera.gsd_m(METRIC_ALTITUDE_M))
+            touchdown = self.touchdown(camera, result.touchdown_ne, yaw, result.time_s or 0.0)
         row.update(
             touchdown_north_m=round(result.touchdown_ne[0], 2) if result.touchdown_ne else None,
             touchdown_east_m=round(result.touchdown_ne[1], 2) if result.touchdown_ne else None,
