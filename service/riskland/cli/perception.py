@@ -1,17 +1,16 @@
-"""Commands for the network: `segment`, `export`, `train`, `pretrain`, `pseudo-label` and `evaluate`."""
+"""Commands for the network: `segment`, `export`, `train`, `pretrain` and `pseudo-label` (`evaluate` has
+its own module)."""
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 
 from riskland.errors import RisklandError
 from riskland.perception import SHIPPED_MODEL
 from riskland.perception.tiling import TRAINED_GSD_M
 
 
-def _datasets(flag: str, specs: list[str]) -> list:
+def datasets(flag: str, specs: list[str]) -> list:
     """The labelled images of every `FOLDER:ENCODING:SCALE` given to `--flag`, SCALE being metres
     per pixel for every image or a scale table (.csv) that gives each its own."""
     from pathlib import Path
@@ -116,13 +115,32 @@ def add_export(sub: argparse._SubParsersAction) -> None:
     export.set_defaults(func=_cmd_export)
 
 
+def _campus_places(args: argparse.Namespace) -> tuple[str, ...]:
+    """The Stanford places to train on: all but --hold-out-place, or none without --stanford."""
+    from riskland.training.campus_maps import PLACES
+
+    if args.hold_out_place and not args.stanford:
+        raise RisklandError("--hold-out-place: give --stanford DIR too")
+    unknown = sorted(set(args.hold_out_place) - set(PLACES))
+    if unknown:
+        raise RisklandError(f"--hold-out-place: unknown place {unknown[0]!r} (known: {', '.join(PLACES)})")
+    return tuple(p for p in PLACES if p not in args.hold_out_place) if args.stanford else ()
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from riskland.training.data import load_real_pairs
     from riskland.training.train import TrainConfig, train
 
     real = load_real_pairs(args.real_pairs, exclude=tuple(args.hold_out)) if args.real_pairs else []
-    real += _datasets("dataset", args.dataset)
-    extra = _datasets("extra", args.extra)
+    real += datasets("dataset", args.dataset)
+    extra = datasets("extra", args.extra)
+    if args.init and args.finetune:
+        raise RisklandError("--finetune: starts from a whole trained model; --init from pretrained weights: give one")
+    campus = _campus_places(args)
+    if campus:
+        from riskland.training.campus_maps import load_campus_maps
+
+        real += load_campus_maps(args.stanford, campus)
     for flag in ("real_share", "paste_share", "woods", "street_trees", "extra_share"):
         if not 0.0 <= getattr(args, flag) <= 1.0:
             raise RisklandError(f"--{flag.replace('_', '-')}: must be within 0..1, got {getattr(args, flag)}")
@@ -130,12 +148,16 @@ def _cmd_train(args: argparse.Namespace) -> int:
         raise RisklandError(f"--input-hw: both sides must be positive multiples of 32, got {args.input_hw[0]} {args.input_hw[1]}")
     config = TrainConfig(
         steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads, real_share=args.real_share,
-        paste_share=args.paste_share, woods=args.woods, street_trees=args.street_trees, init=args.init or "",
+        paste_share=args.paste_share, woods=args.woods, street_trees=args.street_trees, init=args.init or "", finetune=args.finetune or "",
         extra_share=args.extra_share if extra else 0.0, encoder=args.encoder, balance=args.balance,
         **({"widths": tuple(args.widths)} if args.widths else {}),
         **({"input_hw": tuple(args.input_hw)} if args.input_hw else {}),
     )
     names = sorted({p.source for p in real + extra})
+    if campus:  # which places, so that evaluate can say which it holds out
+        from riskland.training.campus_maps import SOURCE, trained_on_entry
+
+        names = [trained_on_entry(campus) if n == SOURCE else n for n in names]
     trained_on = " + ".join((["synthetic"] if not args.no_synthetic else []) + names)
     losses = train(config, args.out, real, synthetic=not args.no_synthetic, resume=args.resume, trained_on=trained_on, extra=extra)
     print(f"loss {sum(losses[:20]) / min(20, len(losses)):.3f} -> {sum(losses[-20:]) / min(20, len(losses)):.3f}; wrote {args.out}/model.pt")
@@ -153,6 +175,8 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--real-pairs", help="the real_pairs folder of ../shared/data (Potsdam, Vaihingen, LoveDA)")
     train.add_argument("--hold-out", action="append", default=[], metavar="NAME", help="leave a real pair out (e.g. vaihingen); repeatable")
     train.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP|SCALES.csv", help="images/ + masks/ dataset, at one scale or each image at its own (a stem,metres_per_pixel table); repeatable")
+    train.add_argument("--stanford", metavar="DIR", help="also train on the Stanford campus frames and Y-Net's maps of them (../shared/data/stanford_drone)")
+    train.add_argument("--hold-out-place", action="append", default=[], metavar="PLACE", help="leave a Stanford place out (bookstore, deathCircle, gates, hyang, quad); repeatable")
     train.add_argument("--no-synthetic", action="store_true", help="do not train on the synthetic generator")
     train.add_argument("--widths", type=int, nargs="+", help="channels per U-Net level (default: five levels, 16 32 64 128 128)")
     train.add_argument("--input-hw", type=int, nargs=2, metavar=("H", "W"), help="the network's input size, divisible by 32 (default 192 320)")
@@ -172,6 +196,7 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--extra", action="append", default=[], metavar="FOLDER:ENCODING:MPP|SCALES.csv", help="like --dataset, but drawn for --extra-share of the real samples, whatever its size (pseudo-labels)")
     train.add_argument("--extra-share", type=float, default=0.3, help="share of the real samples drawn from --extra (default 0.3)")
     train.add_argument("--init", metavar="PRETRAINED.pt", help="start from weights written by riskland pretrain")
+    train.add_argument("--finetune", metavar="MODEL.pt", help="start from this trained model, every weight of it (same widths, encoder and input; give --widths and --input-hw to match)")
     train.add_argument("--resume", action="store_true", help="go on from OUT/checkpoint.pt")
     train.set_defaults(func=_cmd_train)
 
@@ -236,61 +261,3 @@ def add_pseudo_label(sub: argparse._SubParsersAction) -> None:
     pseudo.add_argument("--confidence", type=float, default=0.9, help="keep pixels whose class probability reaches this (default 0.9)")
     pseudo.add_argument("--gsd", type=float, default=TRAINED_GSD_M, help=f"metres per network pixel to read the frames at (default {TRAINED_GSD_M}); masks keep the frames' pixels")
     pseudo.set_defaults(func=_cmd_pseudo_label)
-
-
-def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from riskland.perception.classes import Cls
-    from riskland.perception.segmenter import NetworkSegmenter
-    from riskland.training.data import load_real_pairs
-    from riskland.training.evaluate import evaluate, safe_classes, synthetic_validation
-
-    if args.teacher:
-        from riskland.training.teacher import TeacherSegmenter
-
-        if args.min_confidence:
-            raise RisklandError("evaluate: --min-confidence is for riskland models, not --teacher")
-        segmenter = TeacherSegmenter(args.model, args.risk_table, threads=args.threads)
-    else:
-        segmenter = NetworkSegmenter(args.model, args.risk_table, args.threads, min_confidence=args.min_confidence, unsure_level=args.unsure_level)
-    trained_on = set(segmenter.meta.trained_on.split(" + "))
-    sets: dict[str, list] = {}
-    for pair in (load_real_pairs(args.real_pairs) if args.real_pairs else []) + _datasets("dataset", args.dataset):
-        sets.setdefault(pair.source, []).append(pair)
-    if args.synthetic:
-        sets["synthetic"] = synthetic_validation(args.synthetic)
-    if not sets:
-        raise RisklandError("evaluate: give --real-pairs DIR, --dataset FOLDER:ENCODING:MPP and/or --synthetic N")
-    report = {}
-    print(f"{'data':<32}{'high-risk IoU':>14}{'vehicle recall':>16}{'agent recall':>14}{'safe→high':>11}{'grass→high':>12}{'mIoU':>7}")
-    for name, pairs in sets.items():
-        scores = evaluate(segmenter, pairs, segmenter.lut)
-        report[name] = dataclasses.asdict(scores)
-        seen = "unseen scenes" if name == "synthetic" else "trained on" if name in trained_on else "held out"
-        recall, agents, grass = ("-" if v is None else f"{v:.2f}" for v in (scores.vehicle_recall, scores.agent_recall, scores.grass_flagged_high))
-        print(f"{name + ' (' + seen + ')':<32}{scores.high_risk_iou:>14.2f}{recall:>16}{agents:>14}{scores.safe_flagged_high:>11.2f}{grass:>12}{scores.miou:>7.2f}")
-        if scores.safe_flagged_as:  # where the false alarms fall, and what they are taken for
-            safe = [c.name.lower() for c, is_safe in zip(Cls, safe_classes(segmenter.lut)) if is_safe and c.name.lower() in scores.class_flagged_high]
-            by_class = ", ".join(f"{c} {scores.class_flagged_high[c]:.2f}" for c in safe)
-            called = ", ".join(f"{c} {100 * v:.0f}%" for c, v in sorted(scores.safe_flagged_as.items(), key=lambda kv: -kv[1]) if v >= 0.05)
-            print(f"{'':<4}safe ground flagged high: {by_class}; taken for {called}")
-    if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=1))
-        print(f"wrote {args.json}")
-    return 0
-
-
-def add_evaluate(sub: argparse._SubParsersAction) -> None:
-    evaluate = sub.add_parser("evaluate", help="score a model on labelled real pairs and unseen synthetic views")
-    evaluate.add_argument("model", nargs="?", default=str(SHIPPED_MODEL), help="model file (default: models/riskland-unet.onnx)")
-    evaluate.add_argument("--real-pairs", help="the real_pairs folder of ../shared/data (Potsdam, Vaihingen, LoveDA)")
-    evaluate.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP|SCALES.csv", help="also score a labelled dataset (as riskland train --dataset reads it); repeatable")
-    evaluate.add_argument("--synthetic", type=int, default=40, help="synthetic views of unseen scenes to score (default 40; 0 for none)")
-    evaluate.add_argument("--risk-table", help="class→risk TOML (default: the built-in table)")
-    evaluate.add_argument("--min-confidence", type=float, default=0.0, metavar="P", help="confidence-aware risk: raise the risk where the top class probability is below P (default 0: off)")
-    evaluate.add_argument("--unsure-level", type=int, default=3, metavar="L", help="the risk level given at least to unsure pixels (default 3)")
-    evaluate.add_argument("--teacher", action="store_true", help="MODEL is an ESPNetv2 Cityscapes state_dict (../shared/pretrained/espnetv2), scored through its Cityscapes→riskland mapping")
-    evaluate.add_argument("--json", metavar="OUT.json", help="also write every score here")
-    evaluate.add_argument("--threads", type=int, default=2)
-    evaluate.set_defaults(func=_cmd_evaluate)

@@ -19,6 +19,7 @@ from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews
 from riskland.perception.encodings import IGNORE
 
 _EVAL_GSD_M = 0.08  # about 15 m up with the default camera and a 320-wide input
+_SAFE_READ_MAX = 1  # risk at which ground reads as a landing spot (grass 0, soil 1)
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,39 @@ class Scores:
     # called the safe ground it flagged (shares of those pixels, by predicted class).
     class_flagged_high: dict[str, float] = field(default_factory=dict)
     safe_flagged_as: dict[str, float] = field(default_factory=dict)
+    # Each true class's share read safe (risk at most 1, where a lander would set down), and its
+    # labelled pixels, so that shares over several classes can be pooled.
+    class_read_safe: dict[str, float] = field(default_factory=dict)
+    class_pixels: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CampusScores:
+    """What the Stanford campus maps can say (they draw no agents): the issue's five figures."""
+
+    high_risk_iou: float  # structure and tree against terrain and paving
+    terrain_read_safe: float | None  # risk ≤ 1
+    terrain_flagged_high: float | None
+    paving_flagged_high: float | None  # pavement and road
+    hazard_read_safe: float | None  # structure and tree read safe: the dangerous error
+
+
+def _pooled(shares: dict[str, float], pixels: dict[str, int], classes: tuple[str, ...]) -> float | None:
+    total = sum(pixels.get(c, 0) for c in classes)
+    return sum(shares.get(c, 0.0) * pixels.get(c, 0) for c in classes) / total if total else None
+
+
+def campus_scores(scores: Scores) -> CampusScores:
+    """The campus figures of scores taken over Y-Net-mapped frames."""
+    flagged, safe, pixels = scores.class_flagged_high, scores.class_read_safe, scores.class_pixels
+    terrain, paving, hazards = ("soil",), ("sidewalk", "paved"), ("building", "tree")
+    return CampusScores(
+        high_risk_iou=scores.high_risk_iou,
+        terrain_read_safe=_pooled(safe, pixels, terrain),
+        terrain_flagged_high=_pooled(flagged, pixels, terrain),
+        paving_flagged_high=_pooled(flagged, pixels, paving),
+        hazard_read_safe=_pooled(safe, pixels, hazards),
+    )
 
 
 def _windows(pair: LabelledImage, input_hw: tuple[int, int], gsd_m: float) -> list[tuple[slice, slice]]:
@@ -63,6 +97,7 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
     confusion = np.zeros((n, n), np.int64)
     flagged = np.zeros((n, 2), np.int64)  # true class × (predicted risk below γ_r, at or above)
     flagged_as = np.zeros((n, n), np.int64)  # true class × predicted class, of the pixels flagged high
+    read_safe = np.zeros(n, np.int64)  # true class, predicted risk at most 1
     for pair in pairs:
         for rows, cols in _windows(pair, segmenter.meta.input_hw, gsd_m):
             truth = pair.labels[rows, cols]
@@ -73,6 +108,7 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
             high_here = risk[keep] >= high_level
             flagged += np.bincount(true_ids * 2 + high_here, minlength=n * 2).reshape(n, 2)
             flagged_as += np.bincount(true_ids[high_here] * n + pred_ids[high_here], minlength=n * n).reshape(n, n)
+            read_safe += np.bincount(true_ids[risk[keep] <= _SAFE_READ_MAX], minlength=n)
     tp = np.diag(confusion).astype(float)
     union = confusion.sum(0) + confusion.sum(1) - tp
     present = confusion.sum(1) > 0
@@ -98,6 +134,8 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
         grass_flagged_high=float(flagged[int(Cls.GRASS), 1] / grass) if grass else None,
         class_flagged_high={Cls(i).name.lower(): float(flagged[i, 1] / flagged[i].sum()) for i in range(n) if present[i]},
         safe_flagged_as={Cls(i).name.lower(): float(safe_flags[i] / safe_flags.sum()) for i in range(n) if safe_flags[i]},
+        class_read_safe={Cls(i).name.lower(): float(read_safe[i] / flagged[i].sum()) for i in range(n) if present[i]},
+        class_pixels={Cls(i).name.lower(): int(flagged[i].sum()) for i in range(n) if present[i]},
     )
 
 

@@ -20,7 +20,7 @@ from riskland.perception.classes import Cls
 from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews, cut_objects, samples
 from riskland.perception.encodings import IGNORE
 from riskland.errors import RisklandError
-from riskland.perception.segmenter import ModelMeta, build_network, save_checkpoint
+from riskland.perception.segmenter import ModelMeta, build_network, load_model, save_checkpoint
 from riskland.perception.unet import DEFAULT_WIDTHS, UNet
 from riskland.training.imagenet import load_imagenet_encoder
 from riskland.training.pretrain import load_pretrained
@@ -53,6 +53,7 @@ class TrainConfig:
     threads: int = 2
     checkpoint_every: int = 200
     init: str = ""  # weights from `riskland pretrain` to start from (all but the head)
+    finetune: str = ""  # a trained riskland model to start from, whole: same network, new data
     encoder: str = "scratch"  # or "efficientnet-lite0", started from ImageNet (`training/imagenet.py`)
     extra_share: float = 0.0  # of the real samples, drawn from the `extra` images
     balance: str = "source"  # how real images are drawn: each source alike, or each image alike
@@ -78,7 +79,15 @@ def train(
     random.seed(config.seed)
     meta = ModelMeta(input_hw=config.input_hw, widths=config.widths, trained_on=trained_on, encoder=config.encoder)
     model = build_network(meta)
-    if config.init:
+    if config.finetune and not (resume and (out / "checkpoint.pt").is_file()):
+        start, start_meta = load_model(config.finetune)
+        if (start_meta.widths, start_meta.encoder, start_meta.input_hw) != (meta.widths, meta.encoder, meta.input_hw):
+            raise RisklandError(
+                f"--finetune: {config.finetune} is a {start_meta.encoder} network of widths {start_meta.widths} at {start_meta.input_hw}, "
+                f"training asks for {meta.encoder}, {meta.widths} at {meta.input_hw}"
+            )
+        model.load_state_dict(start.state_dict())
+    elif config.init:
         if not isinstance(model, UNet):
             raise RisklandError(f"--init: `riskland pretrain` weights are for the scratch U-Net, not the {config.encoder} encoder")
         load_pretrained(config.init, model)
