@@ -160,6 +160,18 @@ def test_the_labels_call_a_touchdown_on_a_mapped_tree_a_failure_and_one_on_open_
     assert on_lawn.success and on_lawn.proximity_m > 1.0
 
 
+def test_by_default_each_scene_is_judged_by_its_labels_where_it_has_them(tmp_path: Path) -> None:
+    """`--truth auto`: the labelled scene by its labels, the one without by the metric camera."""
+    import dataclasses
+
+    from riskland.emulation.synthetic import generate_scene
+
+    manifest = dataclasses.replace(generate_scene(0), labels=None, name="unlabelled").save(tmp_path / "unlabelled")
+    paths = run_study(["builtin", str(manifest)], ["SU"], 1, 0, "auto", Config(), 1, tmp_path / "out", "test", progress=False)
+    assert json.loads(paths["summary.json"].read_text())["truth"] == {"synthetic-0": "labels", "unlabelled": "metric-camera"}
+    assert paths["table.md"].read_text().startswith("Judged by: synthetic-0: labels; unlabelled: metric-camera.")
+
+
 def test_a_scene_with_tracks_but_no_labels_is_judged_by_the_agents_boxes(tmp_path: Path) -> None:
     """Labels as the truth over a scene with only agent tracks: the agents are the hazards, and
     the report says so."""

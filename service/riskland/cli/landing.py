@@ -135,12 +135,15 @@ def _cmd_trials(args: argparse.Namespace) -> int:
 def add_trials(sub: argparse._SubParsersAction) -> None:
     from riskland.evaluation import TRUTHS, default_jobs
 
-    trials = sub.add_parser("trials", help="the paper's landing benchmark: SU/SC/DU/DC over scenes, judged by a metric camera")
+    trials = sub.add_parser("trials", help="the paper's landing benchmark: SU/SC/DU/DC over scenes, judged by their labels or a metric camera")
     trials.add_argument("scenes", nargs="+", metavar="SCENE", help="scene manifests or folders, or builtin[:SEED] (the synthetic block)")
     trials.add_argument("--configs", default="SU,SC,DU,DC", help="configurations to fly (default SU,SC,DU,DC)")
     trials.add_argument("--trials", type=int, default=100, help="random starts per scene, shared by its configurations (default 100)")
     trials.add_argument("--seed", type=int, default=0, help="seed of the starts and the flights (default 0)")
-    trials.add_argument("--truth", choices=TRUTHS, default="metric-camera", help="the reference: C_M's segmented view (Table 1) or the scene's labels (Table 2)")
+    trials.add_argument(
+        "--truth", choices=TRUTHS, default="auto",
+        help="the reference: C_M's segmented view (Table 1), the scene's labels (Table 2), or auto (default): the labels where a scene has them, else C_M",
+    )
     which = trials.add_mutually_exclusive_group()
     which.add_argument("--oracle", action="store_true", help="segment with the scene's labels (the upper bound)")
     which.add_argument("--model", help="segment with this network file (default: the shipped one)")

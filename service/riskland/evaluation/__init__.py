@@ -5,8 +5,15 @@ anything heavy is imported."""
 
 import os
 
-TRUTHS = ("metric-camera", "labels")
-"""The references a landing is judged by: C_M's segmented view (Table 1), or the labels (Table 2)."""
+TRUTHS = ("auto", "metric-camera", "labels")
+"""The references a landing is judged by: C_M's segmented view (Table 1), or the labels (Table 2);
+`auto`, each scene by its labels where it has them, else by C_M. A metric camera that runs the
+vehicle's own network cannot see that network's mistakes, so where a scene has labels they decide."""
+
+
+def truth_for(truth: str, has_labels: bool) -> str:
+    """The reference a scene is judged by under `truth`."""
+    return ("labels" if has_labels else "metric-camera") if truth == "auto" else truth
 
 
 def default_jobs() -> int:

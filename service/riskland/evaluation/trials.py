@@ -11,7 +11,8 @@ configuration, so the same `--seed` gives the same numbers whichever executor ru
 processes (`--jobs`) or a Dask cluster (`--cluster`).
 
 The reference (`--truth`) is `metric-camera`, C_M's risk from the same segmenter (Table 1), or
-`labels`, the scene's labels with the agents where they are at the time (Table 2).
+`labels`, the scene's labels with the agents where they are at the time (Table 2). The default,
+`auto`, takes each scene's labels where it has them and C_M elsewhere.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from riskland.emulation.scene import Scene, load_scene
 from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.synthetic import generate_scene
 from riskland.errors import RisklandError
-from riskland.evaluation import TRUTHS
+from riskland.evaluation import TRUTHS, truth_for
 from riskland.evaluation.examples import ExampleLanding, example_landing
 from riskland.evaluation.metrics import METRIC_ALTITUDE_M, TouchdownMetrics, high_risk, high_risk_iou, metric_pose, touchdown_metrics, view_in_metric_camera
 from riskland.geometry import CameraModel, Pose
@@ -148,9 +149,10 @@ class _Judge:
         that has only agent tracks, the agents' boxes (and ground outside the scene) are the
         labelled hazards."""
         view = camera.render(metric_pose(pose), t)
-        if self.truth == "labels" and camera.scene.labels is None:
+        truth = truth_for(self.truth, camera.scene.labels is not None)
+        if truth == "labels" and camera.scene.labels is None:
             return np.isin(view.labels, AGENT_CLASSES) | (view.labels == NO_GROUND)
-        if self.truth == "labels":
+        if truth == "labels":
             return high_risk(cv2.LUT(view.labels, self.lut), self.config.risk.high_level)
         return high_risk(self.segmenter.risk(view), self.config.risk.high_level)
 
@@ -310,7 +312,8 @@ def run_study(
         if scene.labels is None and truth == "labels" and not len(scene.agents):
             raise RisklandError(f"scene {name!r} has neither labels nor agent tracks: --truth labels has nothing to judge by (use --truth metric-camera)")
         given[name] = scene
-        judged_by[scene.name] = truth if truth != "labels" or scene.labels is not None else "labels: the agents' boxes (no per-pixel labels)"
+        judged = truth_for(truth, scene.labels is not None)
+        judged_by[scene.name] = judged if judged != "labels" or scene.labels is not None else "labels: the agents' boxes (no per-pixel labels)"
     camera = CameraModel.from_config(config.camera)
     study = plan(given, configs, trials, seed, camera)
     rows: list[dict[str, object]] = []
