@@ -136,13 +136,17 @@ def trigger(rig: Rig, event: Event) -> LanderDecision:
             if decision.event is Event.SPOT_CONSISTENT:
                 return decision
         return decision
-    if event is Event.SEARCH_TIMEOUT:
-        for _ in range(int(lc.search_timeout_s / DT) + 3):
+    if event in (Event.SEARCH_TIMEOUT, Event.NO_SAFE_SPOT):
+        for _ in range(int(max(lc.search_timeout_s, lc.no_safe_spot_s) / DT) + 3):
             decision = rig.step(risk=HAZARD)
-            if decision.event is Event.SEARCH_TIMEOUT:
+            if decision.event is event:
                 return decision
         return decision
     raise AssertionError(f"no trigger for {event}")
+
+
+NO_SAFE_SPOT_2S = replace(Config(), lander=replace(Config().lander, no_safe_spot_s=2.0))
+CONFIG_FOR = {Event.NO_SAFE_SPOT: NO_SAFE_SPOT_2S}  # an event that only a setting turns on
 
 
 EXPECTED_COMMAND = {
@@ -155,7 +159,7 @@ ALL_TRANSITIONS = [(s, e, t) for s, table in TRANSITIONS.items() for e, t in tab
 
 @pytest.mark.parametrize("source, event, target", ALL_TRANSITIONS, ids=[f"{s.value}-{e.value}" for s, e, _ in ALL_TRANSITIONS])
 def test_every_transition_fires_on_its_event(source: State, event: Event, target: State) -> None:
-    rig = drive_to(source)
+    rig = drive_to(source, CONFIG_FOR.get(event))
     decision = trigger(rig, event)
     assert decision.event is event
     assert rig.state is target
@@ -318,3 +322,41 @@ def test_the_diagram_shows_every_transition() -> None:
     diagram = mermaid_diagram()
     for source, event, target in ALL_TRANSITIONS:
         assert f"{source.value} --> {target.value}: {event.value}" in diagram
+
+
+def _policy_events(rig: Rig, risk: np.ndarray, seconds: float) -> list[tuple[float, Event]]:
+    events = []
+    start = rig.t
+    while rig.t - start < seconds and rig.state is State.SEARCH:
+        decision = rig.step(risk=risk)
+        if decision.event in (Event.SEARCH_TIMEOUT, Event.NO_SAFE_SPOT):
+            events.append((rig.t - start, decision.event))
+    return events
+
+
+def test_a_view_with_no_safe_spot_ends_the_wait_long_before_t() -> None:
+    """All paving or roofs: waiting out T shows nothing new, so the best spot is taken after
+    lander.no_safe_spot_s, and the vehicle goes on to descend."""
+    rig = drive_to(State.SEARCH, NO_SAFE_SPOT_2S)
+    paving = np.full((360, 640), 2, np.uint8)
+    events = _policy_events(rig, paving, 3.0)
+    assert [e for _, e in events] == [Event.NO_SAFE_SPOT] and 2.0 <= events[0][0] < 2.2
+    rig.until(State.DESCEND, lambda: rig.step(risk=paving), limit=int(rig.config.stabilizer.consistency_steps * 3))
+    assert rig.t < rig.config.lander.search_timeout_s / 2
+
+
+def test_a_safe_spot_in_view_keeps_the_search_going_to_t() -> None:
+    """A safe spot the vehicle never reaches is no reason to give up early: only T ends that
+    search. (The rig does not move, so the spot at the edge of the view never comes under it.)"""
+    rig = drive_to(State.SEARCH, NO_SAFE_SPOT_2S)
+    far_lawn = HAZARD.copy()
+    far_lawn[:, 480:] = 0
+    events = _policy_events(rig, far_lawn, rig.config.lander.search_timeout_s + 0.5)
+    assert rig.last.frame is not None and rig.last.frame.safe and not rig.last.frame.consistent
+    assert [e for _, e in events] == [Event.SEARCH_TIMEOUT]
+
+
+def test_by_default_the_search_waits_out_t_as_the_paper_does() -> None:
+    rig = drive_to(State.SEARCH)
+    events = _policy_events(rig, HAZARD, rig.config.lander.search_timeout_s + 0.5)
+    assert events and events[0][1] is Event.SEARCH_TIMEOUT and events[0][0] > rig.config.lander.search_timeout_s - 0.1

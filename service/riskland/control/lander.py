@@ -53,6 +53,7 @@ class Event(str, Enum):
     SPOT_LOST = "spot_lost"
     SPOT_CONSISTENT = "spot_consistent"
     SEARCH_TIMEOUT = "search_timeout"
+    NO_SAFE_SPOT = "no_safe_spot"  # the view has offered no safe spot for lander.no_safe_spot_s
 
 
 class Command(str, Enum):
@@ -77,6 +78,7 @@ TRANSITIONS: dict[State, dict[Event, State]] = {
         Event.SPOT_CONSISTENT: State.DESCEND,
         # The no-spot policy acts inside SEARCH: it either accepts the best spot or climbs.
         Event.SEARCH_TIMEOUT: State.SEARCH,
+        Event.NO_SAFE_SPOT: State.SEARCH,
     },
     State.DESCEND: {
         **_FLYING_SAFETY,
@@ -103,6 +105,7 @@ EVENT_PRIORITY: tuple[Event, ...] = (
     Event.SPOT_LOST,
     Event.SPOT_CONSISTENT,
     Event.SEARCH_TIMEOUT,
+    Event.NO_SAFE_SPOT,
     Event.FAILSAFE,
 )
 
@@ -174,6 +177,7 @@ class Lander:
         self._commit_ne: np.ndarray | None = None
         self._t_state = 0.0
         self._t_search = 0.0
+        self._t_safe_seen = 0.0  # when the view last offered a safe spot (or the search began)
         self._t_frame = 0.0
         self._yaw_hold = 0.0
         self._hold_ne = np.zeros(2)
@@ -211,6 +215,8 @@ class Lander:
             events.add(Event.SPOT_CONSISTENT if self._consistent(new_frame, tel) else Event.SPOT_LOST)
         if inp.t - self._t_search > lc.search_timeout_s:
             events.add(Event.SEARCH_TIMEOUT)
+        if lc.no_safe_spot_s > 0 and not self._accept_best and inp.t - self._t_safe_seen > lc.no_safe_spot_s:
+            events.add(Event.NO_SAFE_SPOT)
         return events
 
     def _consistent(self, frame: FrameAssessment, tel: Telemetry) -> bool:
@@ -240,7 +246,7 @@ class Lander:
 
     def _apply_search_policy(self, t: float) -> None:
         lc = self.config.lander
-        self._t_search = t
+        self._t_search = self._t_safe_seen = t
         if lc.no_spot_policy == "climb" and self.descent.target_m < lc.ceiling_m:
             self.descent.raise_by(lc.climb_step_m, lc.ceiling_m)
         elif self._accept_best and self._assessment is not None and self._assessment.mean_ne is not None:
@@ -260,8 +266,8 @@ class Lander:
         if event is Event.FAILSAFE:
             self._begin_emergency(t)
         if target is State.SEARCH and previous is not State.SEARCH:
-            self._t_search = t
-        if event is Event.SEARCH_TIMEOUT:
+            self._t_search = self._t_safe_seen = t
+        if event in (Event.SEARCH_TIMEOUT, Event.NO_SAFE_SPOT):
             self._apply_search_policy(t)
         if target in TERMINAL or target is State.TOUCHDOWN:
             self.reason = event.value
@@ -344,6 +350,8 @@ class Lander:
                 if assessment.accepted:
                     new_frame = self._assessment = assessment
                     self._t_frame = inp.t
+                    if assessment.safe:
+                        self._t_safe_seen = inp.t
                 else:
                     rejected.append(f"frame: {assessment.reason}")
 
