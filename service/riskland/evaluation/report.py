@@ -72,6 +72,7 @@ def summarize(rows: list[dict]) -> dict[str, dict[str, dict[str, object]]]:
                 "search_s": _mean([r["search_s"] for r in landed]),
                 "descend_s": _mean([r["descend_s"] for r in landed]),
                 "search_timeout_pct": _mean([100.0 * (r["search_timeouts"] > 0) for r in group]),
+                "no_safe_spot_pct": _mean([100.0 * (r.get("no_safe_spot", 0) > 0) for r in group]),
                 "wall_s": round(sum(r["wall_s"] for r in group), 1),
             }
     return out

@@ -212,6 +212,7 @@ class _Judge:
             # Where the time went: the search for a consistent spot, the descent, the last metres.
             **{f"{state.value.lower()}_s": round(sum(d.state is state for d in result.decisions) / FlightConfig().rate_hz, 2) for state in (State.SEARCH, State.DESCEND, State.TOUCHDOWN)},
             search_timeouts=sum(d.event is Event.SEARCH_TIMEOUT for d in result.decisions),
+            no_safe_spot=sum(d.event is Event.NO_SAFE_SPOT for d in result.decisions),  # the wait ended early
             wall_s=round(result.wall_s, 2),
         )
         return row
