@@ -52,7 +52,8 @@ def test_with_nothing_safe_in_reach_it_still_lands_on_the_least_bad_spot() -> No
     config = Config(lander=replace(LanderConfig(), search_timeout_s=4.0))
     vehicle = PointMass(0.0, 0.0, 20.0)
     decisions = fly(config, vehicle, field, GRID)
-    assert Event.SEARCH_TIMEOUT in [d.event for d in decisions]
+    # Nothing in view is ever safe, so the no-spot policy applies after no_safe_spot_s, before T.
+    assert Event.NO_SAFE_SPOT in [d.event for d in decisions] and Event.SEARCH_TIMEOUT not in [d.event for d in decisions]
     assert decisions[-1].state is State.LANDED
     assert _touchdown_error_m(vehicle) < 2.5  # on the level-3 patch, not the level-4 ground
 

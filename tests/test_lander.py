@@ -356,7 +356,7 @@ def test_a_safe_spot_in_view_keeps_the_search_going_to_t() -> None:
     assert [e for _, e in events] == [Event.SEARCH_TIMEOUT]
 
 
-def test_by_default_the_search_waits_out_t_as_the_paper_does() -> None:
-    rig = drive_to(State.SEARCH)
+def test_with_no_safe_spot_s_0_the_search_waits_out_t_as_the_paper_does() -> None:
+    rig = drive_to(State.SEARCH, replace(Config(), lander=replace(Config().lander, no_safe_spot_s=0.0)))
     events = _policy_events(rig, HAZARD, rig.config.lander.search_timeout_s + 0.5)
     assert events and events[0][1] is Event.SEARCH_TIMEOUT and events[0][0] > rig.config.lander.search_timeout_s - 0.1

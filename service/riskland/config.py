@@ -189,7 +189,7 @@ class LanderConfig:
     )
     search_timeout_s: float = param(20.0, "T: how long to look for a consistent safe spot before the policy applies.", lo=0.0, lo_open=True)
     no_safe_spot_s: float = param(
-        0.0,
+        3.0,
         "Apply the no-spot policy before T once the view has offered no safe spot at all (the best, p̄ kept out of view included, above risk.safe_max) "
         "for this long: waiting shows nothing new over ground that is all paving or roofs. 0 waits out T, as the paper does.",
         lo=0.0,
