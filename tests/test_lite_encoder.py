@@ -14,7 +14,9 @@ from riskland.cli import main
 from riskland.errors import RisklandError
 from riskland.perception.classes import Cls
 from riskland.perception.lite_unet import LiteUNet
-from riskland.perception.segmenter import ModelError, ModelMeta, NetworkSegmenter, load_model, save_checkpoint
+from riskland.perception.model_meta import ModelError, ModelMeta
+from riskland.perception.segmenter import NetworkSegmenter
+from riskland.perception.torch_model import load_model, save_checkpoint
 
 META = ModelMeta(input_hw=(96, 160), encoder="efficientnet-lite0")
 

@@ -14,7 +14,7 @@ from riskland.errors import RisklandError
 from riskland.perception.classes import Cls
 from riskland.training.data import SampleSpec, load_unlabelled, real_sample
 from riskland.training.pretrain import PretrainConfig, inpainting_loss, load_pretrained, patch_mask, pretrain
-from riskland.perception.segmenter import ModelMeta
+from riskland.perception.model_meta import ModelMeta
 from riskland.training.tensors import to_tensors
 from riskland.perception.unet import UNet
 

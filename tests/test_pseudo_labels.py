@@ -11,7 +11,8 @@ from riskland.perception.classes import Cls
 from riskland.training.data import load_image_mask_folder
 from riskland.perception.encodings import IGNORE
 from riskland.training.pseudo_labels import pseudo_label
-from riskland.perception.segmenter import ModelMeta, save_checkpoint
+from riskland.perception.model_meta import ModelMeta
+from riskland.perception.torch_model import save_checkpoint
 from riskland.perception.unet import UNet
 
 WIDTHS = (8, 16, 32, 64)

@@ -10,9 +10,9 @@ from hypothesis.extra.numpy import arrays
 
 from riskland.cli import main
 from riskland.perception.classes import Cls
-from riskland.perception.segmenter import (
-    Classifier, ModelError, ModelMeta, NetworkSegmenter, confidence_aware_risk, export_onnx, export_torchscript, load_model, save_checkpoint,
-)
+from riskland.perception.model_meta import ModelError, ModelMeta
+from riskland.perception.segmenter import NetworkSegmenter, confidence_aware_risk
+from riskland.perception.torch_model import Classifier, export_onnx, export_torchscript, load_model, save_checkpoint
 from riskland.perception.tiling import segment_at_scale
 from riskland.perception.unet import UNet
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 from riskland.perception.classes import Cls
-from riskland.perception.segmenter import ModelError
+from riskland.perception.model_meta import ModelError
 from riskland.perception.encodings import IGNORE
 from riskland.training.teacher import (
     CITYSCAPES_CLASSES,

@@ -8,7 +8,8 @@ from riskland.perception.classes import Cls, load_risk_table, risk_lut
 from riskland.training.data import LabelledImage, SampleSpec, load_image_mask_folder, load_real_pairs, real_sample, samples
 from riskland.training.evaluate import evaluate
 from riskland.perception.encodings import IGNORE
-from riskland.perception.segmenter import ModelMeta, load_model
+from riskland.perception.model_meta import ModelMeta
+from riskland.perception.torch_model import load_model
 from riskland.training.tensors import to_tensors
 from riskland.training.train import TrainConfig, class_weights, train
 from riskland.errors import RisklandError

@@ -110,7 +110,9 @@ def run_segment_bench(model_path: str | None, frames: int, threads: int, progres
     from pathlib import Path
 
     from riskland.perception.classes import Cls
-    from riskland.perception.segmenter import ModelMeta, NetworkSegmenter, export_onnx
+    from riskland.perception.model_meta import ModelMeta
+    from riskland.perception.segmenter import NetworkSegmenter
+    from riskland.perception.torch_model import export_onnx
     from riskland.perception.unet import UNet
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -94,7 +94,7 @@ def add_segment(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from riskland.perception.segmenter import export_onnx, export_torchscript, load_model
+    from riskland.perception.torch_model import export_onnx, export_torchscript, load_model
 
     if not (args.torchscript or args.onnx):
         raise RisklandError("export: give --torchscript OUT.ts, --onnx OUT.onnx, or both")
@@ -229,7 +229,7 @@ def _cmd_pseudo_label(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from riskland.training.pseudo_labels import pseudo_label
-    from riskland.perception.segmenter import load_model
+    from riskland.perception.torch_model import load_model
 
     if not 0.0 < args.confidence < 1.0:
         raise RisklandError(f"--confidence: must be within 0..1, got {args.confidence}")

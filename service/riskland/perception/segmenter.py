@@ -17,150 +17,22 @@ so only exports asked for it carry it.
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import warnings
 import zipfile
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
-import torch
 
 from riskland.errors import RisklandError
-from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
-from riskland.perception.lite_unet import LiteUNet
-from riskland.perception.unet import DEFAULT_WIDTHS, UNet
+from riskland.perception.classes import NO_GROUND, load_risk_table, risk_lut
+from riskland.perception.model_meta import ModelError, ModelMeta, Runner
 from riskland.risk.memory import MAX_LEVEL, UNKNOWN
-
-MODEL_FORMAT = "riskland-unet/1"
-CLASS_NAMES = tuple(c.name.lower() for c in Cls)
-
-
-class ModelError(RisklandError):
-    """A model file is missing, corrupt, or made for something else; the message names it."""
-
-
-@dataclass(frozen=True)
-class ModelMeta:
-    classes: tuple[str, ...] = CLASS_NAMES
-    input_hw: tuple[int, int] = (192, 320)
-    mean_rgb: tuple[float, float, float] = (0.485, 0.456, 0.406)
-    std_rgb: tuple[float, float, float] = (0.229, 0.224, 0.225)
-    widths: tuple[int, ...] = DEFAULT_WIDTHS
-    format: str = MODEL_FORMAT
-    trained_on: str = ""
-    encoder: str = "scratch"  # or "efficientnet-lite0" (LiteUNet; `widths` then unused)
-
-    def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self))
-
-    @classmethod
-    def from_dict(cls, data: dict, source: str) -> "ModelMeta":
-        try:
-            meta = cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
-        except TypeError as err:
-            raise ModelError(f"{source}: metadata is not riskland's ({err})") from None
-        if meta.format != MODEL_FORMAT:
-            raise ModelError(f"{source}: model format {meta.format!r}, this riskland reads {MODEL_FORMAT!r}")
-        if meta.encoder not in ENCODERS:
-            raise ModelError(f"{source}: encoder {meta.encoder!r}, this riskland knows {', '.join(ENCODERS)}")
-        if meta.classes != CLASS_NAMES:
-            raise ModelError(
-                f"{source}: trained for classes {list(meta.classes)}, but riskland's class set is {list(CLASS_NAMES)}"
-            )
-        return meta
-
-
-ENCODERS = ("scratch", "efficientnet-lite0")
-Network = UNet | LiteUNet
-
-
-def build_network(meta: ModelMeta) -> Network:
-    """The untrained network the metadata describes."""
-    if meta.encoder == "efficientnet-lite0":
-        return LiteUNet(len(meta.classes))
-    return UNet(len(meta.classes), meta.widths)
-
-
-def save_checkpoint(path: str | Path, model: Network, meta: ModelMeta, extra: dict | None = None) -> None:
-    """The model's weights with its metadata (and, for training, anything in `extra`)."""
-    torch.save({"format": MODEL_FORMAT, "meta": dataclasses.asdict(meta), "state_dict": model.state_dict(), **(extra or {})}, str(path))
-
-
-class Classifier(torch.nn.Module):
-    """Normalisation, the network and the argmax as one graph: an RGB blob (N×3×H×W, 0..1) in,
-    uint8 class ids (N×H×W) out, and with `confidence` also the winning class's softmax
-    probability (N×H×W float). Exports carry this graph, so every backend is fed and read alike."""
-
-    def __init__(self, model: torch.nn.Module, meta: ModelMeta, confidence: bool = False) -> None:
-        super().__init__()
-        self.model = model.eval()
-        self.confidence = confidence
-        self.register_buffer("mean", torch.tensor(meta.mean_rgb).view(1, 3, 1, 1))
-        self.register_buffer("std", torch.tensor(meta.std_rgb).view(1, 3, 1, 1))
-
-    def forward(self, blob: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
-        logits = self.model((blob - self.mean) / self.std)
-        if not self.confidence:
-            return logits.argmax(1).to(torch.uint8)
-        best, ids = logits.max(1)
-        # The top probability is 1 / Σ exp(l − l_max): no softmax tensor is kept.
-        return ids.to(torch.uint8), 1.0 / torch.exp(logits - best.unsqueeze(1)).sum(1)
 
 
 def confidence_aware_risk(risk: np.ndarray, confidence: np.ndarray, min_confidence: float, unsure_level: int) -> np.ndarray:
     """`risk`, raised to at least `unsure_level` wherever `confidence` is below `min_confidence`."""
     return np.where(confidence < min_confidence, np.maximum(risk, np.uint8(unsure_level)), risk)
-
-
-def read_torch_file(path: str | Path, what: str = "model file") -> object:
-    """The tensors and plain data `torch.save` wrote to `path`, or a ModelError naming the file."""
-    path = Path(path)
-    if not path.is_file():
-        raise ModelError(f"{path}: no such {what}")
-    try:
-        return torch.load(str(path), map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises many types for a damaged file
-        raise ModelError(f"{path}: not a readable {what} ({type(err).__name__}: {str(err).splitlines()[0][:200]})") from None
-
-
-def load_model(path: str | Path) -> tuple[Network, ModelMeta]:
-    """The trainable network and its metadata from a riskland checkpoint."""
-    checkpoint = read_torch_file(path)
-    if not isinstance(checkpoint, dict) or "state_dict" not in checkpoint or "meta" not in checkpoint:
-        raise ModelError(f"{path}: not a riskland model (no state_dict with metadata)")
-    meta = ModelMeta.from_dict(checkpoint["meta"], str(path))
-    model = build_network(meta)
-    try:
-        model.load_state_dict(checkpoint["state_dict"])  # copies half-precision weights into float
-    except RuntimeError as err:
-        shape = f"widths {meta.widths}" if meta.encoder == "scratch" else f"encoder {meta.encoder}"
-        raise ModelError(f"{path}: weights do not fit a U-Net of {shape} ({str(err).splitlines()[0]})") from None
-    return model.eval(), meta
-
-
-# A runner maps a blob to class ids and, where the graph has it, the winning class's probability.
-Runner = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray | None]]
-
-
-def _traced(model: Network, meta: ModelMeta, confidence: bool = False) -> torch.jit.ScriptModule:
-    h, w = meta.input_hw
-    with torch.inference_mode():
-        return torch.jit.freeze(torch.jit.trace(Classifier(model, meta, confidence).eval(), torch.zeros(1, 3, h, w)))
-
-
-def _open_torchscript(path: Path) -> tuple[Runner, ModelMeta]:
-    extra = {"meta.json": ""}
-    try:
-        module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
-    except RuntimeError as err:
-        raise ModelError(f"{path}: not a readable TorchScript model ({str(err).splitlines()[0]})") from None
-    if not extra["meta.json"]:
-        raise ModelError(f"{path}: TorchScript without riskland metadata (export it with `riskland export`)")
-    return _torch_runner(module), ModelMeta.from_dict(json.loads(extra["meta.json"]), str(path))
 
 
 def _open_onnx(path: Path, threads: int) -> tuple[Runner, ModelMeta]:
@@ -188,13 +60,17 @@ def _open_onnx(path: Path, threads: int) -> tuple[Runner, ModelMeta]:
     return run, ModelMeta.from_dict(json.loads(meta_json), str(path))
 
 
-def _torch_runner(module: torch.nn.Module) -> Runner:
-    def run(blob: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        with torch.inference_mode():
-            out = module(torch.from_numpy(blob))
-        return (out[0].numpy(), out[1].numpy()) if isinstance(out, tuple) else (out.numpy(), None)
+def _open_torch(path: Path, threads: int, trace: bool, confidence: bool) -> tuple[Runner, ModelMeta]:
+    """TorchScript (`.ts`) or a riskland checkpoint (`.pt`, traced unless `trace` is off)."""
+    import torch
 
-    return run
+    from riskland.perception.torch_model import Classifier, load_model, open_torchscript, torch_runner, traced
+
+    torch.set_num_threads(threads)
+    if zipfile.is_zipfile(path) and "constants.pkl" in "".join(zipfile.ZipFile(path).namelist()):
+        return open_torchscript(path)
+    model, meta = load_model(path)
+    return torch_runner(traced(model, meta, confidence) if trace else Classifier(model, meta, confidence)), meta
 
 
 def _to_frame(labels: np.ndarray, image_bgr: np.ndarray) -> np.ndarray:
@@ -215,18 +91,13 @@ class NetworkSegmenter:
             raise RisklandError(f"min_confidence: must be 0..1, got {min_confidence}")
         if not 0 <= unsure_level <= MAX_LEVEL:
             raise RisklandError(f"unsure_level: must be 0..{MAX_LEVEL}, got {unsure_level}")
-        torch.set_num_threads(threads)
         self.path = Path(path)
         if not self.path.is_file():
             raise ModelError(f"{self.path}: no such model file")
         if self.path.suffix == ".onnx":
             self._run, self.meta = _open_onnx(self.path, threads)
-        elif zipfile.is_zipfile(self.path) and "constants.pkl" in "".join(zipfile.ZipFile(self.path).namelist()):
-            self._run, self.meta = _open_torchscript(self.path)
         else:
-            model, self.meta = load_model(self.path)
-            want = min_confidence > 0
-            self._run = _torch_runner(_traced(model, self.meta, want) if trace else Classifier(model, self.meta, want))
+            self._run, self.meta = _open_torch(self.path, threads, trace, min_confidence > 0)
         self.name = f"unet ({self.path.name})"
         self.lut = risk_lut(load_risk_table(risk_table))
         self.min_confidence, self.unsure_level = min_confidence, unsure_level
@@ -275,28 +146,3 @@ class NetworkSegmenter:
         if view.labels is not None:
             risk[view.labels == NO_GROUND] = UNKNOWN
         return risk
-
-
-def export_torchscript(model: Network, meta: ModelMeta, path: str | Path, confidence: bool = False) -> None:
-    """The traced and frozen classifier graph (with the confidence output if asked), carrying the
-    metadata as `meta.json`."""
-    torch.jit.save(_traced(model, meta, confidence), str(path), _extra_files={"meta.json": meta.to_json()})
-
-
-def export_onnx(model: Network, meta: ModelMeta, path: str | Path, confidence: bool = False) -> None:
-    """The classifier graph as ONNX (any batch size; with the confidence output if asked),
-    carrying the metadata as `meta.json`."""
-    import onnx
-
-    h, w = meta.input_hw
-    outputs = ["ids", "confidence"] if confidence else ["ids"]
-    with warnings.catch_warnings():
-        # The TorchScript-based exporter needs nothing beyond torch; the new one needs onnxscript.
-        warnings.simplefilter("ignore", DeprecationWarning)
-        torch.onnx.export(
-            Classifier(model, meta, confidence).eval(), (torch.zeros(1, 3, h, w),), str(path), dynamo=False, opset_version=17,
-            input_names=["blob"], output_names=outputs, dynamic_axes={name: {0: "n"} for name in ["blob", *outputs]},
-        )
-    graph = onnx.load(str(path))
-    graph.metadata_props.add(key="meta.json", value=meta.to_json())
-    onnx.save(graph, str(path))

@@ -12,6 +12,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from riskland.perception.model_meta import DEFAULT_WIDTHS
+
 
 def _conv(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
     return nn.Sequential(nn.Conv2d(c_in, c_out, 3, stride, 1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True))
@@ -23,7 +25,6 @@ class DoubleConv(nn.Sequential):
 
 
 # Five levels give the context that tells a flat roof from a road; the fifth costs little at 1/64 scale.
-DEFAULT_WIDTHS = (16, 32, 64, 128, 128)
 
 
 class UNet(nn.Module):

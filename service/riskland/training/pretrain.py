@@ -19,9 +19,10 @@ from tqdm import tqdm
 
 from riskland.errors import RisklandError
 from riskland.training.data import LabelledImage, SampleSpec, augment, real_sample
-from riskland.perception.segmenter import ModelMeta, read_torch_file
+from riskland.perception.model_meta import DEFAULT_WIDTHS, ModelMeta
+from riskland.perception.torch_model import read_torch_file
 from riskland.training.tensors import to_tensors
-from riskland.perception.unet import DEFAULT_WIDTHS, UNet
+from riskland.perception.unet import UNet
 
 PRETRAIN_FORMAT = "riskland-pretrain/1"
 

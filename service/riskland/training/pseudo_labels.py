@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from riskland.perception.encodings import IGNORE
-from riskland.perception.segmenter import ModelMeta
+from riskland.perception.model_meta import ModelMeta
 from riskland.perception.tiling import TRAINED_GSD_M
 from riskland.training.tensors import to_tensors
 

@@ -28,7 +28,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from riskland.perception.classes import Cls, load_risk_table, risk_lut
-from riskland.perception.segmenter import ModelError, ModelMeta, read_torch_file
+from riskland.perception.model_meta import ModelError, ModelMeta
+from riskland.perception.torch_model import read_torch_file
 from riskland.perception.encodings import IGNORE, IndexEncoding
 
 _C = Cls

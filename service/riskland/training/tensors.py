@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from riskland.perception.segmenter import ModelMeta
+from riskland.perception.model_meta import ModelMeta
 
 
 def to_tensors(pairs: list[tuple[np.ndarray, np.ndarray]], meta: ModelMeta) -> tuple[torch.Tensor, torch.Tensor]:

@@ -20,8 +20,9 @@ from riskland.perception.classes import Cls
 from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews, cut_objects, samples
 from riskland.perception.encodings import IGNORE
 from riskland.errors import RisklandError
-from riskland.perception.segmenter import ModelMeta, build_network, load_model, save_checkpoint
-from riskland.perception.unet import DEFAULT_WIDTHS, UNet
+from riskland.perception.model_meta import DEFAULT_WIDTHS, ModelMeta
+from riskland.perception.torch_model import build_network, load_model, save_checkpoint
+from riskland.perception.unet import UNet
 from riskland.training.imagenet import load_imagenet_encoder
 from riskland.training.pretrain import load_pretrained
 from riskland.training.tensors import to_tensors
