@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import os
 from collections.abc import Iterator
 from enum import Enum
@@ -114,19 +115,37 @@ class DecisionLog:
         self.close()
 
 
+def json_lines(path: Path, what: str) -> Iterator[tuple[int, Any]]:
+    """The records of a JSON-lines log with their line numbers. A last line with no newline
+    that does not parse is the line a killed process was writing: it is left out with a warning,
+    so a log is whole up to its last complete record. Any other malformed line is an error
+    naming the file, the line and `what` it should have been."""
+    try:
+        lines = path.read_text(encoding="utf-8", errors="replace").split("\n")
+    except OSError as err:
+        raise RisklandError(f"{path}: cannot read the {what} ({err.strerror})") from None
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            yield number, json.loads(line)
+        except ValueError as err:
+            if number == len(lines):  # split() leaves "" after a final newline, so this line had none
+                logging.getLogger("riskland").warning("%s:%d: left out the torn last line (%d bytes), the one being written when the log ended", path, number, len(line))
+                return
+            raise RisklandError(f"{path}:{number}: not a riskland {what} ({err})") from None
+
+
 def read_decisions(path: str | Path) -> Iterator[LanderDecision]:
-    """Replay a log. A malformed line is an error naming the file and the line."""
+    """Replay a log: its decisions, up to a torn last line. A malformed line elsewhere is an
+    error naming the file and the line."""
     path = Path(path)
-    with path.open(encoding="utf-8") as file:
-        for number, line in enumerate(file, start=1):
-            if not line.strip():
+    for number, data in json_lines(path, "decision record"):
+        try:
+            if data.get("kind", "decision") != "decision":
                 continue
-            try:
-                data = json.loads(line)
-                if data.get("kind", "decision") != "decision":
-                    continue
-                if data.get("schema") != SCHEMA_VERSION:
-                    raise ValueError(f"schema {data.get('schema')!r}, expected {SCHEMA_VERSION}")
-                yield decision_from_dict(data)
-            except (ValueError, KeyError, TypeError) as err:
-                raise RisklandError(f"{path}:{number}: not a riskland decision record ({err})") from None
+            if data.get("schema") != SCHEMA_VERSION:
+                raise ValueError(f"schema {data.get('schema')!r}, expected {SCHEMA_VERSION}")
+            yield decision_from_dict(data)
+        except (ValueError, KeyError, TypeError, AttributeError) as err:
+            raise RisklandError(f"{path}:{number}: not a riskland decision record ({err})") from None

@@ -10,7 +10,6 @@ decisions are drawn over a black frame.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,7 +21,7 @@ from riskland.config import config_from_dict
 from riskland.control.lander import TERMINAL, Event, LanderDecision
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
-from riskland.records.decision_log import decision_from_dict
+from riskland.records.decision_log import decision_from_dict, json_lines
 from riskland.emulation.segmenters import open_segmenter
 from riskland.records.video import LandingVideo
 
@@ -36,20 +35,14 @@ class Emergency:
 
 
 def read_flight_log(path: Path) -> tuple[dict, dict, list[Emergency]]:
-    """The configuration, the ready event and the emergencies of a flight log; a line that is
-    not JSON, or a log without the daemon's start, is an error naming the file."""
+    """The configuration, the ready event and the emergencies of a flight log, up to a torn
+    last line (a killed process's); a line that is not JSON elsewhere, or a log without the
+    daemon's start, is an error naming the file."""
     config = ready = None
     emergencies: list[Emergency] = []
     current: Emergency | None = None
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as err:
-        raise RisklandError(f"{path}: cannot read the flight log ({err.strerror})") from None
-    for number, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
+    for number, record in json_lines(path, "flight-log record"):
         try:
-            record = json.loads(line)
             kind = record.get("kind")
             if kind == "event" and record["what"] == "config":
                 config = record["config"]
@@ -67,7 +60,7 @@ def read_flight_log(path: Path) -> tuple[dict, dict, list[Emergency]]:
                     current.steps.append((decision, Pose(**pose) if pose else None))
                     if decision.state in TERMINAL:
                         current = None
-        except (ValueError, KeyError, TypeError) as err:
+        except (ValueError, KeyError, TypeError, AttributeError) as err:
             raise RisklandError(f"{path}:{number}: not a riskland flight-log record ({err})") from None
     if config is None or ready is None:
         raise RisklandError(f"{path}: no configuration or ready event: not a flight log of riskland serve, or one cut short before it connected")
