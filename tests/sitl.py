@@ -30,8 +30,10 @@ from riskland.vehicle.link import open_mavlink
 
 REPO = Path(__file__).resolve().parents[1]
 SITL_ROOT = Path(os.environ.get("RISKLAND_SITL") or Path(__file__).resolve().parents[2] / "shared" / "sitl")
-TRIGGER, CANCEL = 31010, 31011
-COMPANION = (1, 191)
+# What QGroundControl sends from the shipped actions file, so every scenario presses its buttons.
+QGC_ACTIONS = {a["label"]: a for a in json.loads((REPO / "service/riskland/daemon/deploy/riskland-qgc-actions.json").read_text())["actions"]}
+TRIGGER, CANCEL = QGC_ACTIONS["Emergency land (riskland)"]["mavCmd"], QGC_ACTIONS["Cancel riskland landing"]["mavCmd"]
+COMPANION = (1, QGC_ACTIONS["Emergency land (riskland)"]["compId"])  # QGC addresses the active vehicle's system
 
 
 def sitl_folder(name: str) -> Path:
@@ -69,7 +71,8 @@ class Seen:
     down: float = math.nan
     altitude: float = math.nan  # above home (GLOBAL_POSITION_INT.relative_alt)
     modes: list[tuple[float, str]] = field(default_factory=list)  # (time, mode) at each change
-    texts: list[tuple[float, str]] = field(default_factory=list)
+    texts: list[tuple[float, str]] = field(default_factory=list)  # the autopilot's and others'
+    companion_texts: list[tuple[float, int, str]] = field(default_factory=list)  # riskland's: (time, severity, text)
     acks: list[tuple[float, int, int, int, int]] = field(default_factory=list)  # (time, command, result, source component, target system)
     companion_heartbeats: int = 0
 
@@ -114,6 +117,8 @@ class GroundStation:
                     s.altitude = msg.relative_alt / 1000
                 elif kind == "EXTENDED_SYS_STATE" and src == (1, 1):
                     s.landed_state = msg.landed_state
+                elif kind == "STATUSTEXT" and src == COMPANION:
+                    s.companion_texts.append((t, msg.severity, msg.text))
                 elif kind == "STATUSTEXT":
                     s.texts.append((t, msg.text))
                 elif kind == "COMMAND_ACK":
@@ -134,7 +139,8 @@ class GroundStation:
     # -- waiting ------------------------------------------------------------------------------
     def snapshot(self) -> Seen:
         with self._lock:
-            return Seen(**{**self.seen.__dict__, "modes": list(self.seen.modes), "texts": list(self.seen.texts), "acks": list(self.seen.acks)})
+            s = self.seen
+            return Seen(**{**s.__dict__, "modes": list(s.modes), "texts": list(s.texts), "companion_texts": list(s.companion_texts), "acks": list(s.acks)})
 
     def wait(self, what: str, predicate: Callable[[Seen], bool], timeout_s: float) -> Seen:
         deadline = time.monotonic() + timeout_s
@@ -379,8 +385,9 @@ def static_truth(touchdown_ne: tuple[float, float]):
 
 def fly_nominal_landing(flight: Flight, tmp: Path) -> dict:
     """From a 40 m hover, the trigger from the ground station: riskland takes over within 1 s
-    and lands where the scene's labels say it is safe. Against SITL it runs with the shipped
-    sitl_configs/ file as it is. Returns the landing record."""
+    and lands where the scene's labels say it is safe, and the ground station hears it in
+    riskland's STATUSTEXT (TAKEOVER within 1 s, the landing's outcome after touchdown). Against
+    SITL it runs with the shipped sitl_configs/ file as it is. Returns the landing record."""
     flight.hover_at(40)
     shipped = shipped_config(flight.profile)
     with serving(flight, tmp, "nominal", shipped=shipped) as (_, log_dir):
@@ -392,7 +399,9 @@ def fly_nominal_landing(flight: Flight, tmp: Path) -> dict:
         deadline = time.monotonic() + 10
         while not landings(log_dir) and time.monotonic() < deadline:
             time.sleep(0.2)
+        heard = flight.gcs.wait("riskland's LANDED text", lambda s: any(" LANDED" in text for _, _, text in s.companion_texts), 5).companion_texts
     assert takeover_s < TAKEOVER_LIMIT_S, f"takeover took {takeover_s:.2f} s"
+    texts = check_landing_texts(heard, t)
     assert seen.altitude < 0.5, f"disarmed {seen.altitude:.1f} m above home"
     record = landings(log_dir)[-1]
     touchdown = (seen.north, seen.east)
@@ -403,9 +412,34 @@ def fly_nominal_landing(flight: Flight, tmp: Path) -> dict:
     truth = static_truth(touchdown)
     assert truth.success, f"touchdown at {touchdown} is {truth.nearest_hazard_m} m from a hazard in the scene's labels"
     assert 0 < record["takeover_latency_s"] < TAKEOVER_LIMIT_S
-    measured = {**record, "takeover_s": takeover_s, "config": str(shipped or "written for the test")}
+    measured = {**record, "takeover_s": takeover_s, "config": str(shipped or "written for the test"), "statustext": texts}
     (tmp / "measured.json").write_text(json.dumps(measured, indent=1))  # what docs/sitl.md reports
     return measured
+
+
+def check_landing_texts(heard: list[tuple[float, int, str]], t_trigger: float) -> list[str]:
+    """riskland's texts as the ground station heard them: STANDBY before the trigger, TAKEOVER
+    (WARNING) within 1 s of it, the states in the lander's order with progress (INFO) between,
+    and LANDED (NOTICE) last. Returns them as `+T.T s  SEVERITY  text` lines, from the trigger."""
+    from riskland.vehicle.statustext import SEVERITY
+
+    names = {v: k.upper() for k, v in SEVERITY.items()}
+    before = [text for when, _, text in heard if when < t_trigger]
+    assert any(text.startswith("riskland: STANDBY") for text in before), before
+    after = [(when, severity, text) for when, severity, text in heard if when >= t_trigger]
+    assert after, "no text from riskland after the trigger"
+    when, severity, text = after[0]
+    assert text == "riskland: TAKEOVER (command)" and severity == SEVERITY["warning"], after[:3]
+    assert when - t_trigger < TAKEOVER_LIMIT_S, f"TAKEOVER heard {when - t_trigger:.2f} s after the trigger"
+    from riskland.control.lander import TRANSITIONS
+
+    states = [text.split()[1] for _, _, text in after]
+    legal = {(a.value, b.value) for a, out in TRANSITIONS.items() for b in out.values()}
+    assert all(a == b or (a, b) in legal for a, b in zip(states, states[1:])), states  # the lander's own order
+    assert "DESCEND" in states and states[-1] == "LANDED" and after[-1][1] == SEVERITY["notice"], after[-1]
+    assert any(severity == SEVERITY["info"] and " spot " in text for _, severity, text in after), after
+    assert all(len(text) <= 50 for _, _, text in heard)
+    return [f"{when - t_trigger:+5.1f} s  {names[severity]:<7}  {text}" for when, severity, text in heard if when >= t_trigger - 60]
 
 
 def fly_foreign_trigger_then_cancel(flight: Flight, tmp: Path) -> None:
@@ -419,12 +453,14 @@ def fly_foreign_trigger_then_cancel(flight: Flight, tmp: Path) -> None:
         seen = gcs.snapshot()
         assert mode_after(seen, t, {profile.offboard}) is None and seen.mode == profile.hover, seen.modes[-3:]
         assert any(a[0] >= t and a[1] == TRIGGER and a[2] == 2 and a[4] == 77 for a in seen.acks), "no DENIED answer to system 77"
+        assert any(w >= t and text == "riskland: trigger refused: foreign sender" for w, _, text in seen.companion_texts), seen.companion_texts
         take_over(flight)
         wait_for_state(log_dir, "SEARCH", 5)
         t_cancel = gcs.trigger(CANCEL)
         seen = gcs.wait(f"{profile.hold} after the cancel", lambda s: mode_after(s, t_cancel, {profile.hold}) is not None, 3)
         assert mode_after(seen, t_cancel, {profile.hold}) - t_cancel < 1.0  # type: ignore[operator]
         assert ack_of(seen, CANCEL, t_cancel) == 0
+        gcs.wait("riskland's HANDBACK text", lambda s: any(w >= t_cancel and text == "riskland: HANDBACK operator cancel -> hold" for w, _, text in s.companion_texts), 3)
         deadline = time.monotonic() + 5
         while not landings(log_dir) and time.monotonic() < deadline:
             time.sleep(0.1)

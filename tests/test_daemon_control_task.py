@@ -85,10 +85,14 @@ class Recorder:
 class StatusLines:
     def __init__(self) -> None:
         self.lines: list[tuple[State, str]] = []
+        self.decisions: list[tuple[State, str | None]] = []
 
     def line(self, state: State, event: str, telemetry: Telemetry | None) -> str:
         self.lines.append((state, event))
         return state.value
+
+    def decision(self, decision: LanderDecision, telemetry: Telemetry | None, trigger_kind: str | None) -> None:
+        self.decisions.append((decision.state, trigger_kind))
 
 
 class Commander:
@@ -165,6 +169,8 @@ async def test_each_state_change_makes_exactly_one_status_line() -> None:
     s.step()
     s.step()
     assert s.status.lines == [(State.TAKEOVER, "failsafe"), (State.SEARCH, "offboard_confirmed")]
+    # every step goes to the ground station's texts, and the takeover's with its trigger's kind
+    assert s.status.decisions == [(State.STANDBY, None), (State.TAKEOVER, TRIGGER.kind), (State.TAKEOVER, None), (State.SEARCH, None), (State.SEARCH, None)]
 
 
 async def test_after_the_watchdog_has_handed_back_no_setpoint_is_streamed() -> None:

@@ -116,11 +116,11 @@ def test_no_telemetry_at_all_counts_as_stopped() -> None:
     assert part.reask_if_stopped() and len(link.requests) == 1
 
 
-async def test_the_heartbeat_says_active_while_busy_and_standby_otherwise() -> None:
-    link, busy = Link(), iter([True, False, False])
-    task = asyncio.create_task(heartbeat_loop(link, lambda: next(busy)))  # type: ignore[arg-type]
+async def test_the_heartbeat_says_the_status_it_is_given_once_a_second() -> None:
+    link, statuses = Link(), iter([mavlink.MAV_STATE_ACTIVE, mavlink.MAV_STATE_CRITICAL, mavlink.MAV_STATE_STANDBY])
+    task = asyncio.create_task(heartbeat_loop(link, lambda: next(statuses)))  # type: ignore[arg-type]
     await asyncio.sleep(1.1)  # two beats, 1 s apart
     task.cancel()
     with pytest.raises(asyncio.CancelledError):
         await task
-    assert link.heartbeats == [mavlink.MAV_STATE_ACTIVE, mavlink.MAV_STATE_STANDBY]
+    assert link.heartbeats == [mavlink.MAV_STATE_ACTIVE, mavlink.MAV_STATE_CRITICAL]

@@ -25,7 +25,7 @@ def test_the_wheel_installs_the_weights_where_riskland_looks_for_them(tmp_path: 
     installed_dir = perception._MODEL_DIRS[1].relative_to(sys.prefix).as_posix()
     for model in ("riskland-unet.onnx", "riskland-unet.pt", "MODEL_CARD.md"):
         assert any(n.endswith(f".data/data/{installed_dir}/{model}") for n in names), model
-    for deployed in ("riskland/daemon/deploy/riskland.service", "riskland/daemon/deploy/riskland.toml"):  # what install-service lays out
+    for deployed in ("riskland/daemon/deploy/riskland.service", "riskland/daemon/deploy/riskland.toml", "riskland/daemon/deploy/riskland-qgc-actions.json"):  # what install-service lays out
         assert deployed in names, deployed
     assert perception.SHIPPED_MODEL.name == "riskland-unet.onnx"
     assert perception.SHIPPED_MODEL.parent in perception._MODEL_DIRS

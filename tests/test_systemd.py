@@ -95,7 +95,7 @@ def test_install_service_is_idempotent_and_keeps_an_edited_config(tmp_path: Path
 def test_a_dry_run_changes_nothing_and_says_what_it_would_do(tmp_path: Path) -> None:
     report = install_service(tmp_path / "root", dry_run=True)
     assert not (tmp_path / "root").exists()
-    assert sum(line.startswith("would ") for line in report) == 6, report
+    assert sum(line.startswith("would ") for line in report) == 7, report
 
 
 def test_install_service_into_a_file_is_an_error(tmp_path: Path) -> None:

@@ -283,6 +283,29 @@ class LogConfig:
 
 
 @dataclass(frozen=True)
+class GcsConfig:
+    statustext: bool = param(
+        True,
+        "Tell the ground station in STATUSTEXT from the companion's own component: each state change and hand-back with its reason, "
+        "progress while landing, refused triggers, a lost camera or telemetry, the landing's outcome.",
+    )
+    min_severity: str = param(
+        "info",
+        "The least severe STATUSTEXT sent; QGroundControl speaks warning and worse aloud.",
+        choices=("emergency", "alert", "critical", "error", "warning", "notice", "info", "debug"),
+    )
+    progress_period_s: float = param(5.0, "Seconds between progress texts (altitude, distance to the spot, its risk) while searching and descending; 0: none.", lo=0.0)
+    max_texts_per_s: float = param(1.0, "STATUSTEXT rate limit over time (a burst of 8 may go at once), so that no failure floods the link.", lo=0.0, lo_open=True)
+    video_url: str = param(
+        "",
+        "Stream the annotated camera view (the risk tint, p*, p-bar and the tau circle) as H.264 over RTP to udp://HOST:PORT, "
+        "the ground station's address; QGroundControl listens on port 5600. Empty: off.",
+    )
+    video_fps: float = param(5.0, "Most frames a second streamed to video_url.", lo=0.0, hi=30.0, lo_open=True)
+    video_kbps: int = param(500, "Bit rate of the stream to video_url.", lo=50, hi=20000)
+
+
+@dataclass(frozen=True)
 class VehicleConfig:
     ardupilot_climb_up_m_s: float = param(2.5, "ArduCopter's climb at full thrust in GUIDED (WP_SPD_UP); read from the autopilot when it answers.", lo=0.0, lo_open=True)
     ardupilot_climb_down_m_s: float = param(1.5, "ArduCopter's sink at zero thrust in GUIDED (WP_SPD_DN); read from the autopilot when it answers.", lo=0.0, lo_open=True)
@@ -309,6 +332,7 @@ class Config:
     triggers: TriggerConfig = field(default_factory=TriggerConfig)
     service: ServiceConfig = field(default_factory=ServiceConfig)
     log: LogConfig = field(default_factory=LogConfig)
+    gcs: GcsConfig = field(default_factory=GcsConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
 
 
@@ -390,6 +414,8 @@ def _cross_checks(config: Config) -> None:
         raise ConfigError("perception.segmenter: the oracle reads a scene's labels; a real camera has none (use 'network')")
     if config.vehicle.min_thrust >= config.vehicle.max_thrust:
         raise ConfigError("vehicle.min_thrust: must be below vehicle.max_thrust")
+    if config.gcs.video_url and not re.fullmatch(r"udp://[^:/\s]+:\d{1,5}", config.gcs.video_url):
+        raise ConfigError(f"gcs.video_url: {config.gcs.video_url!r} is not udp://HOST:PORT (QGroundControl listens on udp port 5600)")
     key = config.triggers.signing_key
     if key and not re.fullmatch(r"[0-9a-fA-F]{64}", key):
         raise ConfigError("triggers.signing_key: must be 64 hex digits (32 bytes), or empty")

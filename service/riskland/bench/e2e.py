@@ -12,7 +12,9 @@ From the second session's flight log come the two numbers the control loop is ju
   wait for the control step;
 - the interval between setpoints while riskland is in control.
 CPU shares are of one core, from the process's CPU time over a wall-clock window: the daemon's
-threads (MAVSDK's core, inference, the event loop) together.
+threads (MAVSDK's core, inference, the event loop, the live view's drawing) together. With
+`gcs.video_url`, the stream's FFmpeg encoder, a child process, is reported on its own over the
+second session's whole life.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import asyncio
 import dataclasses
 import json
 import logging
+import resource
 import socket
 import subprocess
 import sys
@@ -134,14 +137,17 @@ async def _session(config: Config, standby_s: float, gcs_url: str | None, bar: t
     from riskland.daemon.service import Daemon
     from riskland.vehicle.ground_station import result_name, send_command
 
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the stream's encoder is a child, counted once it exits
+    started = time.monotonic()
     daemon = Daemon(config)
     run = asyncio.create_task(daemon.run())
+    result: dict[str, object] = {}
     try:
         await until_ready(daemon, run)
         await asyncio.sleep(1.0)  # past the first warm frames and the parameter reads
         cpu, wall = time.process_time(), time.monotonic()
         await asyncio.sleep(standby_s)
-        result: dict[str, object] = {"standby_cpu_pct": round(100 * (time.process_time() - cpu) / (time.monotonic() - wall), 1)}
+        result["standby_cpu_pct"] = round(100 * (time.process_time() - cpu) / (time.monotonic() - wall), 1)
         bar.update()
         if gcs_url is None:
             return result
@@ -154,6 +160,10 @@ async def _session(config: Config, standby_s: float, gcs_url: str | None, bar: t
     finally:
         daemon.request_stop("bench done")
         await run
+        if config.gcs.video_url:
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu_s = after.ru_utime + after.ru_stime - children.ru_utime - children.ru_stime
+            result["stream_encoder_cpu_pct"] = round(100 * cpu_s / (time.monotonic() - started), 1)
 
 
 def run_e2e_bench(config: Config, autopilot: str = "px4", standby_s: float = 20.0, progress: bool = True) -> dict[str, object]:
@@ -186,6 +196,7 @@ def run_e2e_bench(config: Config, autopilot: str = "px4", standby_s: float = 20.
         "standby_cpu_pct_cold": cold_result["standby_cpu_pct"],
         "standby_cpu_pct_warm": warm_result["standby_cpu_pct"],
         "landing": {k: landing[k] for k in ("final_state", "success", "touchdown_xy_m", "time_s", "takeover_latency_s", "warm_memory")},
+        **({"stream_url": config.gcs.video_url, "stream_encoder_cpu_pct": warm_result["stream_encoder_cpu_pct"]} if config.gcs.video_url else {}),
     }
 
 
@@ -198,6 +209,7 @@ def format_e2e_report(report: dict[str, object]) -> str:
             f"  frame → setpoint      p50 {report['frame_to_setpoint_ms_p50']} ms   p95 {report['frame_to_setpoint_ms_p95']} ms   ({report['frames']} frames; target p95 ≤ 50 ms)",
             f"  setpoint interval     p50 {report['setpoint_interval_ms_p50']} ms   p99 {report['setpoint_interval_ms_p99']} ms   max {report['setpoint_interval_ms_max']} ms   ({report['setpoints']} setpoints; target p99 ≤ 60 ms)",
             f"  STANDBY CPU (of one core)   warm memory off {report['standby_cpu_pct_cold']}%   at {report['warm_rate_hz']} Hz {report['standby_cpu_pct_warm']}%",
+            *([f"  live stream to {report['stream_url']}: its encoder {report['stream_encoder_cpu_pct']}% of one core over the warm session"] if "stream_url" in report else []),
             f"  the landing: {landing['final_state']}, success {landing['success']}, {landing['time_s']} s, takeover {landing['takeover_latency_s']} s",
         ]
     )

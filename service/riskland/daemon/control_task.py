@@ -77,6 +77,7 @@ class ControlTask:
             status = self.tracker.status
             self.recorder.begin(now, failsafe, status.autopilot.value if status else "", telemetry, self._warm_memory())
         decision = self.lander.step(LanderInput(now, telemetry, frame, failsafe=failsafe is not None, cancel=cancel))
+        self.status.decision(decision, telemetry, failsafe.kind if failsafe is not None else None)
         if decision.event is Event.FAILSAFE:
             self.frames.wanted.set()  # the emergency's first frame now, not at the next warm one
         self.recorder.observe(decision, telemetry, seen)

@@ -5,7 +5,8 @@ Under `prefix` (/ by default):
 - `usr/lib/sysusers.d/riskland.conf`: the system user and group `riskland`, declared for
   systemd-sysusers; on the live system (prefix /, as root) the user is created at once;
 - `etc/riskland/` (0700) and `etc/riskland/riskland.toml` (0600), the example configuration,
-  never overwritten once there;
+  never overwritten once there; beside it `riskland-qgc-actions.json`, the QGroundControl
+  actions file to copy to the ground station;
 - `var/lib/riskland/` and `var/log/riskland/` (0700): state and logs;
 - `etc/systemd/system/riskland.service`, with ExecStart pointing at this installation's
   `riskland`; replaced when it differs.
@@ -27,6 +28,7 @@ USER = "riskland"
 _DEPLOY = Path(__file__).resolve().parent / "deploy"
 UNIT_TEMPLATE = _DEPLOY / "riskland.service"
 EXAMPLE_CONFIG = _DEPLOY / "riskland.toml"
+QGC_ACTIONS = _DEPLOY / "riskland-qgc-actions.json"  # QGroundControl's "MAVLink Actions": the trigger and the cancel
 SYSUSERS = f'u {USER} - "riskland emergency-landing service" /var/lib/riskland /usr/sbin/nologin\n'
 _TEMPLATE_EXEC = "ExecStart=/usr/local/bin/riskland "
 
@@ -129,6 +131,7 @@ class Installer:
         self.user()
         self.directory("/etc/riskland")
         self.file("/etc/riskland/riskland.toml", EXAMPLE_CONFIG.read_text(encoding="utf-8"), 0o600, replace=False, owned=True)
+        self.file("/etc/riskland/riskland-qgc-actions.json", QGC_ACTIONS.read_text(encoding="utf-8"), 0o644, replace=True)
         self.directory("/var/lib/riskland")
         self.directory("/var/log/riskland")
         self.file("/etc/systemd/system/riskland.service", unit_text(self.executable), 0o644, replace=True)

@@ -111,8 +111,9 @@ async def read_params(params: Any, groups: tuple[tuple[str, ...], ...]) -> dict[
     return {}
 
 
-async def heartbeat_loop(link: AutopilotLink, busy: Callable[[], bool]) -> None:
-    """The companion's HEARTBEAT: ACTIVE while it flies or lands the vehicle, STANDBY otherwise."""
+async def heartbeat_loop(link: AutopilotLink, system_status: Callable[[], int]) -> None:
+    """The companion's HEARTBEAT at 1 Hz, with the system_status it is given (ACTIVE while it
+    flies or lands the vehicle, STANDBY while it waits, CRITICAL when it could not land)."""
     while True:
-        link.send_heartbeat(mavlink.MAV_STATE_ACTIVE if busy() else mavlink.MAV_STATE_STANDBY)
+        link.send_heartbeat(system_status())
         await asyncio.sleep(1.0)

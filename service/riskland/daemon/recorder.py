@@ -1,7 +1,8 @@
 """The flight recorder: the JSON-lines flight log (every decision and telemetry sample of an
 emergency; events and 1 Hz telemetry otherwise), flushed per line, fsynced every second,
 rotated and pruned in STANDBY; and, per emergency, its episode and the landing record it leaves,
-`landing-<UTC time>.json`, with the trajectory plot over a scene and the optional video."""
+`landing-<UTC time>.json`, with the trajectory plot over a scene and the optional video; and the
+live view for the ground station (`gcs.video_url`), from every frame segmented, in STANDBY too."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from riskland.perception.classes import load_risk_table, risk_lut
 from riskland.records.decision_log import plain
 from riskland.records.flight_logs import FlightLogs, unused_path, utc_stamp
 from riskland.records.trajectory_plot import plot_trajectory
-from riskland.records.video import LandingVideo
+from riskland.records.video import LandingVideo, LiveStream
 from riskland.telemetry import Telemetry
 from riskland.vehicle.triggers import Trigger
 
@@ -53,6 +54,19 @@ class FlightRecorder:
         self._landing_path: Path | None = None  # landing-<UTC at the trigger>.json
         self._video: LandingVideo | None = None
         self._last_telemetry_record = -1.0
+        self.live = self._open_live_stream(config)
+
+    def _open_live_stream(self, config: Config) -> LiveStream | None:
+        gcs = config.gcs
+        if not gcs.video_url:
+            return None
+        try:
+            stream = LiveStream(gcs.video_url, self.camera_model, config.stabilizer.tau_m, gcs.video_fps, gcs.video_kbps)
+        except Exception as err:  # the picture is the operator's help, never a reason not to land
+            log.error("gcs.video_url: cannot stream to %s (%s); going on without the live view", gcs.video_url, err)
+            return None
+        log.info("streaming the annotated camera view to %s (H.264 over RTP, %g fps, %d kbit/s)", gcs.video_url, gcs.video_fps, gcs.video_kbps)
+        return stream
 
     # -- the flight log -----------------------------------------------------------------------
     def event(self, what: str, header: bool = False, **fields: object) -> None:
@@ -95,6 +109,8 @@ class FlightRecorder:
                 self.prune()
 
     def close(self) -> None:
+        if self.live is not None:
+            self.live.close()
         self.logs.close()
 
     # -- the emergency ------------------------------------------------------------------------
@@ -108,6 +124,9 @@ class FlightRecorder:
             self.note("the vehicle is outside the camera's scene: its frames show no ground (check camera.origin_ne_m)", warn=True)
 
     def observe(self, decision: LanderDecision, telemetry: Telemetry | None, seen: tuple[RiskFrame, np.ndarray] | None) -> None:
+        if self.live is not None and seen is not None:  # in STANDBY too: the warm frames
+            elapsed = decision.t - self.episode.t_trigger if self.episode is not None else 0.0
+            self.live.offer(seen[1], seen[0].risk, decision, seen[0].pose, elapsed, decision.t)
         if self.episode is None:
             return
         self.episode.observe(decision, telemetry)

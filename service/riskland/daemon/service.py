@@ -12,6 +12,8 @@ on a failsafe, lands with the core, and hands back when it must.
 - the flight recorder (`recorder`): the flight log and each emergency's landing record;
 - the hand-back (`handback`): at shutdown, and from the watchdog thread when the control task
   stalls in control;
+- the ground station's view (`gcs_texts`): STATUSTEXT on each state change, progress, refusal
+  and lost camera or telemetry, and the health the companion's HEARTBEAT reports;
 - status lines for journald, and under systemd (`Type=notify`) READY=1 once the autopilot, the
   camera and the model are up, STATUS= with each line, and WATCHDOG=1 from the control task.
 On SIGTERM or SIGINT it hands back first (`lander.abort_mode`), then exits. After each
@@ -30,6 +32,7 @@ from riskland.camera.opencv_source import OpenCVSource
 from riskland.camera.scene_source import SceneSource, open_scene
 from riskland.config import Config
 from riskland.daemon.control_task import ControlTask
+from riskland.daemon.gcs_texts import GcsTexts, Health
 from riskland.daemon.handback import HandBack
 from riskland.daemon.link_setup import TelemetryRates, connect, heartbeat_loop
 from riskland.daemon.perception_worker import NewestFrame, PerceptionWorker
@@ -40,6 +43,7 @@ from riskland.daemon.status import StatusLines
 from riskland.daemon.watchdog import ControlWatchdog
 from riskland.emulation.segmenters import open_segmenter
 from riskland.geometry import CameraModel
+from riskland.vehicle import statustext
 from riskland.vehicle.link import AutopilotLink
 from riskland.vehicle.telemetry import TelemetryTracker
 
@@ -68,11 +72,13 @@ class Daemon:
             else OpenCVSource(cam, (camera_model.width_px, camera_model.height_px), clock)
         )
         self.recorder = FlightRecorder(config, camera_model, logs, self.source, self.segmenter.name, clock, wall)
-        self.status = StatusLines(self.tracker, self.notifier, clock)
-        self.handback = HandBack(config, self.recorder)
+        self.texts = GcsTexts(config, self.link, clock)
+        self.health = Health(config, self.source, self.tracker, self.texts, clock)
+        self.status = StatusLines(self.tracker, self.notifier, clock, self.texts)
+        self.handback = HandBack(config, self.recorder, self.texts.send)
         self.watchdog = ControlWatchdog(config.service.stall_timeout_s, self.handback.on_stall, clock)
         self.frames = NewestFrame()
-        self.triggers = TriggerHandler(config, self.tracker, self.link, lambda: self.control.state(), self.recorder.event)
+        self.triggers = TriggerHandler(config, self.tracker, self.link, lambda: self.control.state(), self.recorder.event, self.texts.send)
         self.control = ControlTask(config, camera_model, self.tracker, self.triggers, self.frames, self.recorder, self.status, self.notifier, self.watchdog, clock)
         self.perception = PerceptionWorker(config, self.tracker, self.triggers, self.source, self.segmenter, self.control.state, self.frames, clock)
         self._stop = asyncio.Event()
@@ -104,12 +110,15 @@ class Daemon:
             self.recorder.started(self.config, str(self.link.url))
             status = self.tracker.status
             self.notifier.ready(f"STANDBY; {status.autopilot.value if status else 'autopilot'} on {self.link.url}")
+            self.health.check()
+            self.texts.send(statustext.standby(status.autopilot.value if status else ""))
             self._tasks = [
                 asyncio.create_task(coro, name=name)
                 for name, coro in (
                     ("control", self.control.run()),
                     ("perception", self.perception.run()),
-                    ("heartbeat", heartbeat_loop(self.link, self.control.busy)),
+                    ("heartbeat", heartbeat_loop(self.link, lambda: self.health.system_status(self.control.busy()))),
+                    ("health", self.health.run(self.control.state)),
                     ("recorder", self.recorder.run(self.control.state)),
                     ("rates", self.rates.run()),
                     ("status", self.status.run(self.control.state, self.config.service.status_interval_s)),

@@ -1,7 +1,8 @@
 """Every MAVLink message the link hands over, and what the triggers make of it. A failsafe in
 STANDBY is accepted only while the vehicle may be taken over (armed, in the air, high enough,
 with fresh telemetry); a cancel counts while riskland is in control or touching down. Each
-trigger is written to the flight log, and a command gets its COMMAND_ACK. What is accepted
+trigger is written to the flight log, a command gets its COMMAND_ACK, and a refusal is told to
+the ground station in a STATUSTEXT. What is accepted
 waits here for the control task's next step."""
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ from pymavlink.dialects.v20 import all as mavlink
 
 from riskland.config import Config
 from riskland.control.lander import CONTROLLING, State
+from riskland.vehicle import statustext
 from riskland.vehicle.link import AutopilotLink
+from riskland.vehicle.statustext import GcsText
 from riskland.vehicle.telemetry import TelemetryTracker
 from riskland.vehicle.triggers import Action, Trigger, TriggerMonitor
 
@@ -22,9 +25,10 @@ log = logging.getLogger("riskland")
 
 
 class TriggerHandler:
-    def __init__(self, config: Config, tracker: TelemetryTracker, link: AutopilotLink, state: Callable[[], State], event: Callable[..., None]) -> None:
+    def __init__(self, config: Config, tracker: TelemetryTracker, link: AutopilotLink, state: Callable[[], State], event: Callable[..., None],
+                 tell: Callable[[GcsText], object] = lambda text: None) -> None:
         self.config, self.tracker, self.link = config, tracker, link
-        self._state, self._event = state, event
+        self._state, self._event, self._tell = state, event, tell
         ids = config.link
         self.monitor = TriggerMonitor(config.triggers, ids.system_id, ids.component_id, ids.autopilot_system_id)
         self.failsafe: Trigger | None = None  # accepted, not yet taken by the control task
@@ -55,6 +59,7 @@ class TriggerHandler:
         if trigger.action is Action.REFUSE:
             result = mavlink.MAV_RESULT_DENIED
             log.warning("ignored: %s", trigger.describe())
+            self._tell(statustext.refused(trigger.detail))
         elif trigger.action is Action.CANCEL:
             if state in CONTROLLING or state is State.TOUCHDOWN:
                 self.cancel = True
@@ -66,6 +71,7 @@ class TriggerHandler:
             if refusal:
                 result = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
                 log.warning("no takeover (%s): %s", refusal, trigger.describe())
+                self._tell(statustext.refused(refusal))
             else:
                 self.failsafe = trigger
                 log.warning("failsafe: %s", trigger.describe())

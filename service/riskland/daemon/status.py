@@ -1,5 +1,6 @@
 """The status lines: one per state change, and one every `service.status_interval_s` in
-STANDBY, to the journal and to systemd's STATUS=."""
+STANDBY, to the journal and to systemd's STATUS=; and each step's decision to the ground
+station's texts (`gcs_texts`)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import asyncio
 import logging
 from collections.abc import Callable
 
-from riskland.control.lander import State
+from riskland.control.lander import LanderDecision, State
+from riskland.daemon.gcs_texts import GcsTexts
 from riskland.daemon.sd_notify import Notifier
 from riskland.telemetry import Telemetry
 from riskland.vehicle.telemetry import TelemetryTracker
@@ -16,8 +18,17 @@ log = logging.getLogger("riskland")
 
 
 class StatusLines:
-    def __init__(self, tracker: TelemetryTracker, notifier: Notifier, clock: Callable[[], float]) -> None:
-        self.tracker, self.notifier, self.clock = tracker, notifier, clock
+    def __init__(self, tracker: TelemetryTracker, notifier: Notifier, clock: Callable[[], float], texts: GcsTexts | None = None) -> None:
+        self.tracker, self.notifier, self.clock, self.texts = tracker, notifier, clock, texts
+
+    def decision(self, decision: LanderDecision, telemetry: Telemetry | None, trigger_kind: str | None) -> None:
+        """Every control step: the ground station hears of its state changes and progress;
+        `trigger_kind` names the trigger the step took (command, battery…)."""
+        if self.texts is None:
+            return
+        if trigger_kind is not None:
+            self.texts.narrator.trigger(trigger_kind)
+        self.texts.decision(decision, telemetry)
 
     def line(self, state: State, event: str, telemetry: Telemetry | None) -> str:
         """Say where the service stands: the state, the autopilot, the battery and the position."""

@@ -184,6 +184,10 @@ class AutopilotLink:
     def send_heartbeat(self, system_status: int) -> None:
         self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, system_status)
 
+    def send_statustext(self, severity: int, text: str) -> None:
+        """A STATUSTEXT of at most 50 characters (`vehicle.statustext.fit`), in one chunk."""
+        self.conn.mav.statustext_send(severity, text.encode("ascii", "replace")[:50])
+
     def send_ack(self, command: int, result: int, target: tuple[int, int]) -> None:
         self.conn.mav.command_ack_send(command, result, 0, 0, target[0], target[1])
 
