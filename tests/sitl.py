@@ -75,6 +75,7 @@ class Seen:
     companion_texts: list[tuple[float, int, str]] = field(default_factory=list)  # riskland's: (time, severity, text)
     acks: list[tuple[float, int, int, int, int]] = field(default_factory=list)  # (time, command, result, source component, target system)
     companion_heartbeats: int = 0
+    altitudes: list[tuple[float, float]] = field(default_factory=list)  # (time, altitude above home) as it came
 
 
 class GroundStation:
@@ -115,6 +116,7 @@ class GroundStation:
                     s.north, s.east, s.down = msg.x, msg.y, msg.z
                 elif kind == "GLOBAL_POSITION_INT" and src == (1, 1):
                     s.altitude = msg.relative_alt / 1000
+                    s.altitudes.append((t, s.altitude))
                 elif kind == "EXTENDED_SYS_STATE" and src == (1, 1):
                     s.landed_state = msg.landed_state
                 elif kind == "STATUSTEXT" and src == COMPANION:
@@ -140,7 +142,8 @@ class GroundStation:
     def snapshot(self) -> Seen:
         with self._lock:
             s = self.seen
-            return Seen(**{**s.__dict__, "modes": list(s.modes), "texts": list(s.texts), "companion_texts": list(s.companion_texts), "acks": list(s.acks)})
+            return Seen(**{**s.__dict__, "modes": list(s.modes), "texts": list(s.texts), "companion_texts": list(s.companion_texts), "acks": list(s.acks),
+                           "altitudes": list(s.altitudes)})
 
     def wait(self, what: str, predicate: Callable[[Seen], bool], timeout_s: float) -> Seen:
         deadline = time.monotonic() + timeout_s
@@ -525,6 +528,70 @@ def fly_pilot_override(flight: Flight, tmp: Path) -> None:
     assert landings(log_dir)[-1]["final_state"] == "HANDBACK" and landings(log_dir)[-1]["reason"] == "pilot_takeover"
 
 
+RESUME_LIMIT_S = 3.0  # from the new process's start to its first setpoint
+
+
+def altitude_at(seen: Seen, t: float) -> float:
+    """The altitude the autopilot reported last before `t`."""
+    return next(a for when, a in reversed(seen.altitudes) if when <= t)
+
+
+def fly_killed_and_resumed(flight: Flight, tmp: Path) -> dict:
+    """SIGKILL during the descent, below 25 m, after a command trigger, and the same service
+    started again 2 s later, as systemd would: the new process takes over again within 3 s of
+    its start and lands where the scene's labels say it is safe, and the killed one's flight
+    log reads back whole up to its last second. From the autopilot's telemetry: the mode it
+    fell back to in the gap, and the altitude lost. Returns what it measured."""
+    from riskland.records.decision_log import read_decisions
+
+    gcs, profile = flight.gcs, flight.profile
+    flight.hover_at(40)
+    with serving(flight, tmp, "killed") as (proc, log_dir):
+        take_over(flight)
+        wait_for_state(log_dir, "DESCEND", 40)
+        gcs.wait("the descent below 25 m", lambda s: s.altitude < 25.0, 60)
+        t_kill = time.monotonic()
+        proc.kill()
+        proc.wait(timeout=10)
+    assert (log_dir / "state" / "emergency.json").is_file(), "the killed process left no emergency record"
+    killed_log = sorted(log_dir.glob("flight-*.jsonl"))[-1]
+    time.sleep(2.0)
+    t_start = time.monotonic()
+    with riskland_serve(tmp / "killed.toml", tmp / "resumed.out") as resumed:
+        seen = gcs.wait("touchdown and disarm", lambda s: not s.armed, 180)
+        deadline = time.monotonic() + 10
+        while not landings(log_dir) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert resumed.poll() is None, (tmp / "resumed.out").read_text()[-3000:]
+    decisions = [r for r in read_flight_log(log_dir) if r["kind"] == "decision"]
+    t_control = next(r["sent_t"] for r in decisions if r.get("sent_t"))
+    assert decisions[0]["state"] == "TAKEOVER" and decisions[0]["event"] == "failsafe"
+    in_control_s = t_control - t_start
+    assert in_control_s < RESUME_LIMIT_S, f"the new process first commanded {in_control_s:.2f} s after its start"
+    killed = list(read_decisions(killed_log))  # a torn last line is left out, the rest reads
+    assert killed and t_kill - killed[-1].t < 1.0, "the killed process's log does not reach its last second"
+    # The autopilot's own fallback while nobody commanded it: PX4 leaves OFFBOARD for Hold once
+    # its setpoints stop (COM_OF_LOSS_T, COM_OBL_RC_ACT); ArduCopter levels and holds in GUIDED.
+    gap_modes = [next(m for t, m in reversed(seen.modes) if t <= t_kill)] + [m for t, m in seen.modes if t_kill < t <= t_control]
+    assert gap_modes == ([profile.offboard, "AUTO.LOITER"] if profile.autopilot is Autopilot.PX4 else [profile.offboard]), gap_modes
+    record = landings(log_dir)[-1]
+    assert record["landed"] and record["final_state"] == "LANDED" and record["trigger"]["kind"] == "resume", record
+    assert record["resumed_from"]["trigger"]["kind"] == "command" and 2.0 <= record["resumed_from"]["gap_s"] < 2.0 + RESUME_LIMIT_S + 1.0
+    assert seen.altitude < 0.5
+    touchdown = (seen.north, seen.east)
+    truth = static_truth(touchdown)
+    assert truth.success and record["success"] is True, f"touchdown at {touchdown}: {truth}"
+    assert not (log_dir / "state" / "emergency.json").exists()
+    measured = {
+        "autopilot": profile.autopilot.value, "in_control_s": round(in_control_s, 2), "gap_s": record["resumed_from"]["gap_s"],
+        "altitude_at_kill_m": round(altitude_at(seen, t_kill), 1), "altitude_at_resume_m": round(altitude_at(seen, t_control), 1),
+        "modes_in_gap": gap_modes, "nearest_hazard_m": truth.nearest_hazard_m,
+        "time_s": record["time_s"],
+    }
+    (tmp / "measured.json").write_text(json.dumps(measured, indent=1))
+    return measured
+
+
 class FlightScenarios:
     """The scenarios every vehicle flies; a test module subclasses this as `Test…` and gives a
     module-scoped `flight` fixture."""
@@ -540,6 +607,9 @@ class FlightScenarios:
 
     def test_a_pilots_mode_change_during_the_descent_hands_back(self, flight: Flight, tmp_path: Path) -> None:
         fly_pilot_override(flight, tmp_path)
+
+    def test_a_service_killed_during_the_descent_resumes_the_landing_when_it_starts_again(self, flight: Flight, tmp_path: Path) -> None:
+        fly_killed_and_resumed(flight, tmp_path)
 
 
 @contextmanager

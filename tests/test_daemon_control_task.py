@@ -42,6 +42,7 @@ class Tracker:
         self.clock = clock
         self.mode = FlightMode.OTHER
         self.status = SimpleNamespace(autopilot=Autopilot.PX4)
+        self.home_down_m = -1.5
 
     def latest(self) -> Telemetry:
         return Telemetry(0.0, 0.0, -30.0, t=self.clock.t, mode=self.mode)
@@ -66,8 +67,10 @@ class Recorder:
         self.finished = 0
         self.events: list[tuple[str, dict[str, object]]] = []
 
-    def begin(self, now: float, failsafe: Trigger, autopilot: str, telemetry: Telemetry | None, warm_memory: dict[str, float] | None) -> None:
+    def begin(self, now: float, failsafe: Trigger, autopilot: str, telemetry: Telemetry | None, warm_memory: dict[str, float] | None,
+              home_down_m: float | None = None) -> None:
         self.begun.append((now, failsafe, autopilot, telemetry, warm_memory))
+        self.home_down_m = home_down_m
 
     def observe(self, decision: LanderDecision, telemetry: Telemetry | None, seen: object) -> None:
         self.observed.append(decision)
@@ -141,6 +144,7 @@ async def test_a_failsafe_in_standby_begins_an_emergency_and_takes_over() -> Non
     decision = s.step()
     [(now, trigger, autopilot, telemetry, warm)] = s.recorder.begun
     assert (now, trigger, autopilot, warm) == (100.1, TRIGGER, "PX4", None)  # no warm frames: a cold start
+    assert s.recorder.home_down_m == -1.5  # for the emergency record
     assert telemetry is not None and telemetry.t == 100.1
     assert decision.state is State.TAKEOVER and s.task.state() is State.TAKEOVER and s.task.busy()
     assert s.frames.wanted.is_set()  # the emergency's first frame now

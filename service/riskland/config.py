@@ -267,6 +267,15 @@ class ServiceConfig:
         0.5, "The watchdog hands back when the control loop, in control, has not stepped for this long (MAVSDK would hold the last setpoint).", lo=0.0, lo_open=True
     )
     status_interval_s: float = param(10.0, "Seconds between status lines in STANDBY.", lo=0.0, lo_open=True)
+    state_dir: str = param(
+        "",
+        "Folder for the emergency record that lets a restarted service resume a landing. systemd's $STATE_DIRECTORY wins; empty: state/ inside log.dir.",
+    )
+    resume_within_s: float = param(
+        120.0,
+        "A service that starts and finds an emergency record this fresh takes over again at once, if the vehicle is still armed, in the air and above triggers.min_altitude_m; 0: never resume.",
+        lo=0.0,
+    )
 
 
 @dataclass(frozen=True)

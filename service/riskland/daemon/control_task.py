@@ -75,7 +75,7 @@ class ControlTask:
         failsafe, cancel = self.triggers.take()
         if failsafe is not None and self.lander.state is State.STANDBY:
             status = self.tracker.status
-            self.recorder.begin(now, failsafe, status.autopilot.value if status else "", telemetry, self._warm_memory())
+            self.recorder.begin(now, failsafe, status.autopilot.value if status else "", telemetry, self._warm_memory(), self.tracker.home_down_m)
         decision = self.lander.step(LanderInput(now, telemetry, frame, failsafe=failsafe is not None, cancel=cancel))
         self.status.decision(decision, telemetry, failsafe.kind if failsafe is not None else None)
         if decision.event is Event.FAILSAFE:

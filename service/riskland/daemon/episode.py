@@ -32,6 +32,7 @@ class Episode:
     steps: int = 0
     final: LanderDecision | None = None
     warm_memory: dict[str, float] | None = None  # what the memory held at the trigger (None: cold start)
+    resumed_from: dict[str, object] | None = None  # the emergency a killed process left, when this one resumed it
     notes: list[str] = field(default_factory=list)
     track: list[tuple[float, float, float, float]] = field(default_factory=list)  # t, north, east, altitude
 
@@ -72,5 +73,6 @@ class Episode:
             "autopilot": self.autopilot,
             "start_m": None if start is None else {"north": _cm(start.north_m), "east": _cm(start.east_m), "altitude": _cm(start.altitude_m)},
             "warm_memory": self.warm_memory,
+            "resumed_from": self.resumed_from,
             "notes": self.notes,
         }

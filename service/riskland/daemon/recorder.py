@@ -9,7 +9,10 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import os
+import threading
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +22,12 @@ from riskland.camera.scene_source import SceneSource
 from riskland.config import Config, redacted
 from riskland.control.lander import LanderDecision, RiskFrame, State
 from riskland.daemon.episode import Episode
+from riskland.daemon.emergency_record import EmergencyFile, EmergencyRecord, state_dir
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import load_risk_table, risk_lut
 from riskland.records.decision_log import plain
 from riskland.records.flight_logs import FlightLogs, unused_path, utc_stamp
-from riskland.records.trajectory_plot import plot_trajectory
 from riskland.records.video import LandingVideo, LiveStream
 from riskland.telemetry import Telemetry
 from riskland.vehicle.triggers import Trigger
@@ -55,6 +58,12 @@ class FlightRecorder:
         self._video: LandingVideo | None = None
         self._last_telemetry_record = -1.0
         self.live = self._open_live_stream(config)
+        # The emergency record, for a restarted process to resume from (daemon/resumption.py).
+        self.emergency_file = EmergencyFile(state_dir(config))
+        self.resumable = config.service.resume_within_s > 0 and self.emergency_file.open()
+        self.resumed_from: dict[str, object] | None = None  # set by the resumption before its failsafe
+        self._record: EmergencyRecord | None = None
+        self._record_lock = threading.Lock()
 
     def _open_live_stream(self, config: Config) -> LiveStream | None:
         gcs = config.gcs
@@ -100,10 +109,14 @@ class FlightRecorder:
             log.info("deleted the old flight log %s (log.keep_mb %g)", path, self.config.log.keep_mb)
 
     async def run(self, state: Callable[[], State]) -> None:
-        """fsync every second; rotate only in STANDBY, so an emergency stays whole in one file."""
+        """fsync every second, and refresh the emergency record; rotate only in STANDBY, so an
+        emergency stays whole in one file."""
         while True:
             await asyncio.sleep(1.0)
             await asyncio.to_thread(self.logs.current.sync)
+            if self._record is not None:
+                self._record = replace(self._record, updated_utc=self.wall())
+                await asyncio.to_thread(self._write_record)
             if state() is State.STANDBY and self.episode is None and self.logs.rotate_if_due() is not None:
                 log.info("flight log continues in %s (log.rotate_mb %g)", self.logs.current.path, self.config.log.rotate_mb)
                 self.prune()
@@ -114,10 +127,17 @@ class FlightRecorder:
         self.logs.close()
 
     # -- the emergency ------------------------------------------------------------------------
-    def begin(self, now: float, failsafe: Trigger, autopilot: str, telemetry: Telemetry | None, warm_memory: dict[str, float] | None) -> None:
+    def begin(self, now: float, failsafe: Trigger, autopilot: str, telemetry: Telemetry | None, warm_memory: dict[str, float] | None,
+              home_down_m: float | None = None) -> None:
         self.episode = Episode(now, {"kind": failsafe.kind, "source": list(failsafe.source), "detail": failsafe.detail}, autopilot, telemetry)
         self.episode.warm_memory = warm_memory
+        resumed, self.resumed_from = self.resumed_from, None
+        self.episode.resumed_from = resumed
         self._landing_path = unused_path(self.log_dir, f"landing-{utc_stamp(self.wall())}", ".json")
+        if self.resumable:
+            first = resumed or {"trigger": self.episode.trigger, "trigger_utc": self.wall()}
+            self._record = EmergencyRecord(first["trigger"], first["trigger_utc"], self.wall(), autopilot, home_down_m, os.getpid(), self._landing_path.name)  # type: ignore[arg-type]
+            self._save_record()
         if self.config.log.video:
             self._video = LandingVideo(self._landing_path.with_suffix(".mp4"), self.camera_model, self.config.stabilizer.tau_m, self.config.service.perception_rate_hz)
         if isinstance(self.source, SceneSource) and telemetry is not None and not self.source.covers(telemetry.north_m, telemetry.east_m):
@@ -141,9 +161,31 @@ class FlightRecorder:
         if self.episode is not None:
             self.episode.notes.append(text)
 
+    def _save_record(self) -> None:
+        """Off the event loop where there is one: the fsyncs must not delay the takeover's setpoints."""
+        try:
+            asyncio.get_running_loop().run_in_executor(None, self._write_record)
+        except RuntimeError:
+            self._write_record()
+
+    def _write_record(self) -> None:
+        with self._record_lock:  # a write that comes after the emergency ended must not bring the record back
+            record = self._record
+            if record is None:
+                return
+            try:
+                self.emergency_file.write(record)
+            except OSError as err:
+                log.error("cannot write the emergency record %s (%s): a restart could not resume this landing", self.emergency_file.path, err.strerror)
+
     def finish(self, final_state: str | None = None, reason: str = "") -> None:
         """The landing record, once the lander is done or the service stops before it is
-        (`final_state`, `reason`); nothing without an emergency."""
+        (`final_state`, `reason`); nothing without an emergency. The emergency record goes:
+        it ended on purpose."""
+        with self._record_lock:
+            if self._record is not None:
+                self._record = None
+                self.emergency_file.remove()
         episode, self.episode = self.episode, None
         if episode is None:
             return
@@ -183,6 +225,8 @@ class FlightRecorder:
         touchdown = summary["touchdown_xy_m"] and source.to_scene(*summary["touchdown_xy_m"])
         verdict = {True: "success", False: "FAILED", None: "no labels to judge by"}[summary["success"]] if summary["landed"] else summary["final_state"]
         title = f"{summary['autopilot']}, {summary['scene']}: {verdict}, {summary['time_s'] or float('nan'):.1f} s after the {summary['trigger']['kind']} trigger"
+        from riskland.records.trajectory_plot import plot_trajectory  # matplotlib: half a second a restart need not wait
+
         try:
             plot_trajectory(source.scene, track, touchdown, summary["success"], path, title)
         except Exception:

@@ -17,7 +17,8 @@ on a failsafe, lands with the core, and hands back when it must.
 - status lines for journald, and under systemd (`Type=notify`) READY=1 once the autopilot, the
   camera and the model are up, STATUS= with each line, and WATCHDOG=1 from the control task.
 On SIGTERM or SIGINT it hands back first (`lander.abort_mode`), then exits. After each
-emergency it writes `landing-<UTC time>.json` and returns to STANDBY.
+emergency it writes `landing-<UTC time>.json` and returns to STANDBY. Killed in an emergency, it
+resumes it when it starts again (`resumption`).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from riskland.daemon.handback import HandBack
 from riskland.daemon.link_setup import TelemetryRates, connect, heartbeat_loop
 from riskland.daemon.perception_worker import NewestFrame, PerceptionWorker
 from riskland.daemon.recorder import FlightRecorder, open_flight_logs
+from riskland.daemon.resumption import Resumption
 from riskland.daemon.sd_notify import Notifier
 from riskland.daemon.standby import TriggerHandler
 from riskland.daemon.status import StatusLines
@@ -80,6 +82,7 @@ class Daemon:
         self.frames = NewestFrame()
         self.triggers = TriggerHandler(config, self.tracker, self.link, lambda: self.control.state(), self.recorder.event, self.texts.send)
         self.control = ControlTask(config, camera_model, self.tracker, self.triggers, self.frames, self.recorder, self.status, self.notifier, self.watchdog, clock)
+        self.resumption = Resumption(config, self.recorder, self.triggers, clock, wall)
         self.perception = PerceptionWorker(config, self.tracker, self.triggers, self.source, self.segmenter, self.control.state, self.frames, clock)
         self._stop = asyncio.Event()
         self._stop_reason = ""
@@ -112,6 +115,7 @@ class Daemon:
             self.notifier.ready(f"STANDBY; {status.autopilot.value if status else 'autopilot'} on {self.link.url}")
             self.health.check()
             self.texts.send(statustext.standby(status.autopilot.value if status else ""))
+            await self.resumption.check()
             self._tasks = [
                 asyncio.create_task(coro, name=name)
                 for name, coro in (

@@ -40,6 +40,13 @@ class TriggerHandler:
         self.failsafe, self.cancel = None, False
         return taken
 
+    def resume(self, trigger: Trigger) -> None:
+        """A failsafe of riskland's own making: the emergency a killed process left, which the
+        caller has checked may be resumed."""
+        log.warning("failsafe: %s", trigger.describe())
+        self.failsafe = trigger
+        self._event("trigger", action=trigger.action.value, trigger_kind=trigger.kind, source=list(trigger.source), detail=trigger.detail, state=self._state().value, result=None)
+
     def takeover_refusal(self, now: float) -> str | None:
         return self.tracker.takeover_refusal(now, self.config.triggers.min_altitude_m, self.config.lander.telemetry_timeout_s)
 
