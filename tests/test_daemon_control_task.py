@@ -43,6 +43,7 @@ class Tracker:
         self.mode = FlightMode.OTHER
         self.status = SimpleNamespace(autopilot=Autopilot.PX4)
         self.home_down_m = -1.5
+        self.position_lost: str | None = None
 
     def latest(self) -> Telemetry:
         return Telemetry(0.0, 0.0, -30.0, t=self.clock.t, mode=self.mode)

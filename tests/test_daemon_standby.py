@@ -146,3 +146,32 @@ def test_every_trigger_is_written_as_an_event_with_its_action_kind_and_result() 
         ("failsafe", "heartbeat", "DESCEND", mavlink.MAV_RESULT_ACCEPTED),
     ]
     assert fields[0]["source"] == list(GCS) and fields[2]["detail"] == "battery CRITICAL"
+
+
+def test_a_lost_position_estimate_is_a_trigger_once_as_it_sets_in_when_turned_on() -> None:
+    from mavlink_messages import Sender, heartbeat
+    from riskland.vehicle.telemetry import TelemetryTracker
+
+    autopilot = Sender(1, 1)
+    armed = heartbeat(autopilot)  # PX4, armed
+    flying = [armed, autopilot("local_position_ned", time_boot_ms=0, x=0.0, y=0.0, z=-40.0, vx=0.0, vy=0.0, vz=0.0),
+              autopilot("attitude", time_boot_ms=0, roll=0.0, pitch=0.0, yaw=0.0, rollspeed=0, pitchspeed=0, yawspeed=0)]
+
+    def gps(fix: int):
+        return autopilot("gps_raw_int", time_usec=0, fix_type=fix, lat=0, lon=0, alt=0, eph=80, epv=120, vel=0, cog=0, satellites_visible=10)
+
+    for on in (True, False):
+        config = replace(Config(), triggers=replace(Config().triggers, position_lost=on))
+        link, events = Link(), []
+        handler = TriggerHandler(config, TelemetryTracker(1), link, lambda: State.STANDBY, lambda what, **f: events.append(f))  # type: ignore[arg-type]
+        for t, msg in enumerate([*flying, gps(3), *flying, gps(0)]):
+            handler.on_message(msg, 10.0 + 0.01 * t)
+        failsafe, _ = handler.take()
+        if not on:
+            assert failsafe is None and events == []
+            continue
+        assert failsafe is not None and failsafe.kind == "position" and failsafe.detail == "GPS fix lost (fix type 0)"
+        handler.on_message(gps(0), 10.5)
+        handler.on_message(gps(1), 10.6)
+        assert handler.take() == (None, False)  # still lost: no second trigger
+        assert [e["trigger_kind"] for e in events] == ["position"] and link.acks == []  # a passive trigger has nobody to answer

@@ -65,13 +65,14 @@ class Rig:
         telemetry: Telemetry | None | str = "fresh",
         failsafe: bool = False,
         cancel: bool = False,
+        position_lost: bool = False,
         dt: float = DT,
     ) -> LanderDecision:
         self.t += dt
         pose = Pose(self.north, self.east, -self.altitude, 0.0, 0.0, 0.3)
         frame = RiskFrame(self.t, risk, pose) if risk is not None else None
         tel = self.telemetry() if telemetry == "fresh" else telemetry
-        self.last = self.lander.step(LanderInput(self.t, tel, frame, failsafe, cancel))  # type: ignore[arg-type]
+        self.last = self.lander.step(LanderInput(self.t, tel, frame, failsafe, cancel, position_lost))  # type: ignore[arg-type]
         return self.last
 
     def until(self, state: State, action: Callable[[], LanderDecision], limit: int = 200) -> LanderDecision:
@@ -117,6 +118,8 @@ def trigger(rig: Rig, event: Event) -> LanderDecision:
         return rig.step(cancel=True)
     if event is Event.TELEMETRY_LOST:
         return rig.step(telemetry=None, dt=lc.telemetry_timeout_s + 0.1)
+    if event is Event.POSITION_LOST:
+        return rig.step(position_lost=True)
     if event is Event.PILOT_TAKEOVER:
         rig.mode = FlightMode.OTHER
         return rig.step()

@@ -163,3 +163,41 @@ def test_a_new_home_moves_the_ground_under_every_sample_alike() -> None:
     tracker.feed(AUTOPILOT("home_position", z=-2.0, **home), 0.2)  # it re-armed 2 m up a hill
     assert tracker.latest().altitude_m == pytest.approx(38.0)
     assert tracker.pose_at(0.05).altitude_m == pytest.approx(38.0)
+
+
+def gps(send: Sender, fix: int):
+    return send("gps_raw_int", time_usec=0, fix_type=fix, lat=0, lon=0, alt=0, eph=80, epv=120, vel=0, cog=0, satellites_visible=12 if fix >= 3 else 0)
+
+
+def ekf(send: Sender, flags: int):
+    return send("ekf_status_report", flags=flags, velocity_variance=0.1, pos_horiz_variance=0.1, pos_vert_variance=0.1, compass_variance=0.1, terrain_alt_variance=0.0)
+
+
+EKF_GOOD, EKF_CONST_POS = 0x37F, 0x80 | 0x01 | 0x04 | 0x20
+
+
+def test_a_position_estimate_is_lost_only_after_it_was_good_and_found_again() -> None:
+    tracker = TelemetryTracker(1)
+    tracker.feed(gps(AUTOPILOT, 0), 0.0)
+    assert tracker.position_lost is None  # never had a fix: a vehicle flying without GPS has lost nothing
+    tracker.feed(gps(AUTOPILOT, 3), 1.0)
+    assert tracker.position_lost is None
+    tracker.feed(gps(AUTOPILOT, 1), 2.0)
+    assert tracker.position_lost == "GPS fix lost (fix type 1)"
+    tracker.feed(gps(AUTOPILOT, 6), 3.0)  # RTK fixed counts as a fix
+    assert tracker.position_lost is None
+
+
+def test_ardupilots_ekf_in_constant_position_mode_is_a_lost_position() -> None:
+    tracker = TelemetryTracker(1)
+    tracker.feed(ekf(AUTOPILOT, EKF_GOOD), 0.0)
+    tracker.feed(gps(AUTOPILOT, 3), 0.0)
+    assert tracker.position_lost is None
+    tracker.feed(ekf(AUTOPILOT, EKF_CONST_POS), 1.0)
+    assert tracker.position_lost is not None and "EKF" in tracker.position_lost
+    tracker.feed(ekf(AUTOPILOT, EKF_GOOD & ~0x10), 2.0)  # no absolute horizontal position either
+    assert tracker.position_lost is not None
+    tracker.feed(ekf(AUTOPILOT, EKF_GOOD), 3.0)
+    assert tracker.position_lost is None
+    tracker.feed(gps(Sender(2, 1), 0), 4.0)  # another vehicle's GPS says nothing of this one
+    assert tracker.position_lost is None

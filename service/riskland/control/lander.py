@@ -46,6 +46,7 @@ class Event(str, Enum):
     TAKEOVER_TIMEOUT = "takeover_timeout"
     CANCEL = "operator_cancel"
     TELEMETRY_LOST = "telemetry_lost"
+    POSITION_LOST = "position_lost"  # the autopilot no longer knows where the vehicle is: no spot can be placed
     PILOT_TAKEOVER = "pilot_takeover"
     FRAME_TIMEOUT = "frame_timeout"
     TOUCHED_DOWN = "touched_down"
@@ -66,7 +67,7 @@ class Command(str, Enum):
     RELEASE = "release"
 
 
-_ACTIVE_SAFETY = {Event.CANCEL: State.HANDBACK, Event.TELEMETRY_LOST: State.ABORT}
+_ACTIVE_SAFETY = {Event.CANCEL: State.HANDBACK, Event.TELEMETRY_LOST: State.ABORT, Event.POSITION_LOST: State.ABORT}
 _FLYING_SAFETY = {**_ACTIVE_SAFETY, Event.PILOT_TAKEOVER: State.HANDBACK, Event.FRAME_TIMEOUT: State.ABORT}
 
 TRANSITIONS: dict[State, dict[Event, State]] = {
@@ -96,6 +97,7 @@ TRANSITIONS: dict[State, dict[Event, State]] = {
 EVENT_PRIORITY: tuple[Event, ...] = (
     Event.CANCEL,
     Event.TELEMETRY_LOST,
+    Event.POSITION_LOST,
     Event.PILOT_TAKEOVER,
     Event.FRAME_TIMEOUT,
     Event.TAKEOVER_TIMEOUT,
@@ -142,6 +144,7 @@ class LanderInput:
     frame: RiskFrame | None = None
     failsafe: bool = False
     cancel: bool = False
+    position_lost: bool = False  # the autopilot's position estimate has failed (GPS fix, EKF flags)
 
 
 @dataclass(frozen=True)
@@ -193,6 +196,8 @@ class Lander:
             events.add(Event.FAILSAFE)
         if inp.cancel:
             events.add(Event.CANCEL)
+        if inp.position_lost:
+            events.add(Event.POSITION_LOST)
         if tel is None or inp.t - tel.t > lc.telemetry_timeout_s:
             events.add(Event.TELEMETRY_LOST)
             return events

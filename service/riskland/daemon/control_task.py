@@ -76,7 +76,8 @@ class ControlTask:
         if failsafe is not None and self.lander.state is State.STANDBY:
             status = self.tracker.status
             self.recorder.begin(now, failsafe, status.autopilot.value if status else "", telemetry, self._warm_memory(), self.tracker.home_down_m)
-        decision = self.lander.step(LanderInput(now, telemetry, frame, failsafe=failsafe is not None, cancel=cancel))
+        position_lost = self.tracker.position_lost
+        decision = self.lander.step(LanderInput(now, telemetry, frame, failsafe=failsafe is not None, cancel=cancel, position_lost=position_lost is not None))
         self.status.decision(decision, telemetry, failsafe.kind if failsafe is not None else None)
         if decision.event is Event.FAILSAFE:
             self.frames.wanted.set()  # the emergency's first frame now, not at the next warm one
@@ -89,6 +90,8 @@ class ControlTask:
         if decision.state is not self._last_state:
             self.status.line(decision.state, decision.event.value if decision.event else "", telemetry)
             self._last_state = decision.state
+            if decision.event is Event.POSITION_LOST:
+                log.warning("position lost (%s): riskland can no longer place a spot on the ground; the autopilot's %s mode lands", position_lost, self.config.lander.abort_mode)
             if decision.event is Event.TELEMETRY_LOST:
                 log.warning("telemetry lost for %g s: riskland stops commanding, and the autopilot's own failsafe acts", self.config.lander.telemetry_timeout_s)
         if commander is not None and decision.command is not Command.NONE:

@@ -17,22 +17,24 @@ from riskland.config import Config
 from riskland.control.descent import within_autopilot_limit
 from riskland.daemon.sd_notify import Notifier
 from riskland.errors import RisklandError
-from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, climb_thrust, descent_limit_m_s
+from riskland.vehicle.dialect import AUTOPILOT_PARAMS, MODE_MESSAGE, Autopilot, climb_thrust, descent_limit_m_s
 from riskland.vehicle.link import AutopilotLink
 from riskland.vehicle.offboard import OffboardCommander
 from riskland.vehicle.telemetry import TelemetryTracker
 
 log = logging.getLogger("riskland")
 
-# SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE and HOME_POSITION as the core and the
-# triggers need them; the mode (MODE_MESSAGE) fast enough to see a pilot's change within a few
+# SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE, HOME_POSITION and GPS_RAW_INT as the core and
+# the triggers need them; the mode (MODE_MESSAGE) fast enough to see a pilot's change within a few
 # control steps.
 _MESSAGE_RATES_HZ = {
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: 2.0,
     mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: 2.0,
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,  # the fix, for a lost position estimate
 }
+_EKF_RATES_HZ = {Autopilot.ARDUPILOT: {mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 2.0}}  # ArduPilot's estimator flags; PX4 has no such message
 _MODE_RATE_HZ = 10.0
 _STALE_S = 2.0  # telemetry this old is taken to have stopped
 _REASK_S = 5.0  # …and the rates are asked for again at most this often
@@ -53,7 +55,8 @@ class TelemetryRates:
         assert self.tracker.status is not None
         mode = MODE_MESSAGE[self.tracker.status.autopilot]
         hz = self.rate_hz
-        self.link.request_message_rates({**_MESSAGE_RATES_HZ, mode: _MODE_RATE_HZ, mavlink.MAVLINK_MSG_ID_ATTITUDE: hz, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: hz})
+        ekf = _EKF_RATES_HZ.get(self.tracker.status.autopilot, {})
+        self.link.request_message_rates({**_MESSAGE_RATES_HZ, **ekf, mode: _MODE_RATE_HZ, mavlink.MAVLINK_MSG_ID_ATTITUDE: hz, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: hz})
         self.last_request = self.clock()
 
     def reask_if_stopped(self) -> bool:

@@ -33,6 +33,7 @@ class TriggerHandler:
         self.monitor = TriggerMonitor(config.triggers, ids.system_id, ids.component_id, ids.autopilot_system_id)
         self.failsafe: Trigger | None = None  # accepted, not yet taken by the control task
         self.cancel = False
+        self._position_lost: str | None = None
 
     def take(self) -> tuple[Trigger | None, bool]:
         """The failsafe and the cancel that came since the last call."""
@@ -56,9 +57,17 @@ class TriggerHandler:
             log.warning("refused telemetry (%d so far): %s", self.tracker.rejected, problem)
         if msg.get_type() == "STATUSTEXT" and self.tracker.from_autopilot(msg):
             log.info("autopilot says: %s", msg.text)
-        trigger = self.monitor.feed(msg, t)
+        trigger = self.monitor.feed(msg, t) or self._position_trigger(msg, t)
         if trigger is not None:
             self.on_trigger(trigger)
+
+    def _position_trigger(self, msg: Any, t: float) -> Trigger | None:
+        """`triggers.position_lost`: a trigger as the estimate is lost, once per loss."""
+        lost, was = self.tracker.position_lost, self._position_lost
+        self._position_lost = lost
+        if not self.config.triggers.position_lost or lost is None or was is not None:
+            return None
+        return Trigger(t, Action.FAILSAFE, "position", (msg.get_srcSystem(), msg.get_srcComponent()), lost)
 
     def on_trigger(self, trigger: Trigger) -> None:
         state = self._state()

@@ -21,7 +21,9 @@ It routes every message not addressed to itself between its links, as the autopi
 ground station on the second link reaches the companion. Scheduled events inject what a flight
 can throw at the companion: a battery failsafe (LAND, system CRITICAL), a critical system state,
 a pilot's mode change, a companion link that goes silent for a while. A test drops that link
-on cue with MAV_CMD_USER_3 (param1: seconds) sent to the vehicle from another link.
+on cue with MAV_CMD_USER_3 (param1: seconds) sent to the vehicle from another link, and loses its
+position estimate with MAV_CMD_USER_4 (param1: seconds): GPS_RAW_INT with no fix, and in the
+ArduPilot dialect EKF_STATUS_REPORT in constant-position mode.
 """
 
 from __future__ import annotations
@@ -47,9 +49,11 @@ LOCAL_POSITION_NED, GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_
 BATTERY_STATUS, AUTOPILOT_VERSION = mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 HOME_POSITION, EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_HOME_POSITION, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 CURRENT_MODE = mavlink.MAVLINK_MSG_ID_CURRENT_MODE
+GPS_RAW_INT, EKF_STATUS_REPORT = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
 _DEFAULT_RATES_HZ = {
     # PX4's onboard link streams these unasked; ArduPilot streams nothing but its HEARTBEAT.
-    Autopilot.PX4: {HEARTBEAT: 1, ATTITUDE: 10, LOCAL_POSITION_NED: 10, GLOBAL_POSITION_INT: 10, EXTENDED_SYS_STATE: 1, SYS_STATUS: 1, BATTERY_STATUS: 0.5, CURRENT_MODE: 0.5, HOME_POSITION: 0.5},
+    Autopilot.PX4: {HEARTBEAT: 1, ATTITUDE: 10, LOCAL_POSITION_NED: 10, GLOBAL_POSITION_INT: 10, EXTENDED_SYS_STATE: 1, SYS_STATUS: 1, BATTERY_STATUS: 0.5, CURRENT_MODE: 0.5, HOME_POSITION: 0.5,
+                    GPS_RAW_INT: 1},
     Autopilot.ARDUPILOT: {HEARTBEAT: 1},
 }
 _HOLD_MODE = {Autopilot.PX4: "AUTO.LOITER", Autopilot.ARDUPILOT: "LOITER"}
@@ -59,19 +63,24 @@ _HOME = (47.397742, 8.545594, 488.0)  # lat, lon (degrees), altitude AMSL (m)
 _EARTH_RADIUS_M = 6_378_137.0
 _SETPOINT_FRESH_S = 0.5
 DROP_COMPANION_LINK = mavlink.MAV_CMD_USER_3
+LOSE_POSITION = mavlink.MAV_CMD_USER_4  # param1: seconds without a position estimate
+# EKF_STATUS_REPORT flags: a healthy EKF with GPS, and one that has lost it (constant-position mode)
+_EKF_GOOD = 0x37F
+_EKF_LOST = mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_VERT | mavlink.EKF_POS_VERT_ABS | mavlink.EKF_CONST_POS_MODE
 
 
 @dataclass(frozen=True)
 class SimEvent:
     """Something that happens to the flight at `t` seconds: `battery` (failsafe, LAND),
     `critical` (system status only), `mode` (a pilot selects `value`), `drop` (the companion
-    link goes silent both ways for `value` seconds)."""
+    link goes silent both ways for `value` seconds), `gps` (the position estimate is lost for
+    `value` seconds: no GPS fix, and ArduPilot's EKF in constant-position mode)."""
 
     t: float
     kind: str
     value: str = ""
 
-    KINDS = ("battery", "critical", "mode", "drop")
+    KINDS = ("battery", "critical", "mode", "drop", "gps")
 
     @classmethod
     def parse(cls, spec: str) -> "SimEvent":
@@ -82,8 +91,8 @@ class SimEvent:
             t = float(at)
         except ValueError:
             raise RisklandError(f"--at: expected T:KIND[=VALUE], got {spec!r}") from None
-        if kind not in cls.KINDS or (kind in ("mode", "drop") and not value):
-            raise RisklandError(f"--at {spec!r}: the kind is one of battery, critical, mode=NAME, drop=SECONDS")
+        if kind not in cls.KINDS or (kind in ("mode", "drop", "gps") and not value):
+            raise RisklandError(f"--at {spec!r}: the kind is one of battery, critical, mode=NAME, drop=SECONDS, gps=SECONDS")
         return cls(t, kind, value)
 
 
@@ -137,6 +146,7 @@ class MavlinkVehicle:
         self._landed_at: float | None = None
         self._held = True  # the autopilot's own hold or land is flying it, already commanded
         self._silent_until = -1.0
+        self._no_position_until = -1.0
         self._pending = sorted(self.events, key=lambda e: e.t)
         self._t = 0.0
 
@@ -183,6 +193,12 @@ class MavlinkVehicle:
                 mav.battery_status_send(0, 0, 0, 32767, [volts_mv] + [65535] * 9, -1, -1, -1, remaining, 0, charge)
             elif msg_id == CURRENT_MODE:
                 mav.current_mode_send(0, self.custom_mode, self.custom_mode)
+            elif msg_id == GPS_RAW_INT:
+                lost = self._t < self._no_position_until
+                fix = mavlink.GPS_FIX_TYPE_NO_FIX if lost else mavlink.GPS_FIX_TYPE_3D_FIX
+                mav.gps_raw_int_send(boot_ms * 1000, fix, int(_HOME[0] * 1e7), int(_HOME[1] * 1e7), int(_HOME[2] * 1000), 80, 120, 0, 0, 0 if lost else 12)
+            elif msg_id == EKF_STATUS_REPORT:
+                mav.ekf_status_report_send(_EKF_LOST if self._t < self._no_position_until else _EKF_GOOD, 0.1, 0.1, 0.1, 0.1, 0.0)
             elif msg_id == AUTOPILOT_VERSION:
                 mav.autopilot_version_send(0xFFFF, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18)
 
@@ -240,10 +256,10 @@ class MavlinkVehicle:
 
     def _command(self, msg: Any, link: Any) -> int:
         c, p = msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        if c == DROP_COMPANION_LINK:
+        if c in (DROP_COMPANION_LINK, LOSE_POSITION):
             if link is self.links[0] or not p[0] > 0:
                 return mavlink.MAV_RESULT_DENIED
-            self._apply(SimEvent(self._t, "drop", str(p[0])))
+            self._apply(SimEvent(self._t, "drop" if c == DROP_COMPANION_LINK else "gps", str(p[0])))
             return mavlink.MAV_RESULT_ACCEPTED
         if c == mavlink.MAV_CMD_DO_SET_MODE:
             try:
@@ -311,6 +327,8 @@ class MavlinkVehicle:
             self._set_mode(e.value, "pilot")
         elif e.kind == "drop":
             self._silent_until = self._t + float(e.value)
+        elif e.kind == "gps":
+            self._no_position_until = self._t + float(e.value)
 
     def _fly(self, dt: float) -> None:
         kind = decode_mode(self.autopilot, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, self.custom_mode).flight_mode

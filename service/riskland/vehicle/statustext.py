@@ -72,6 +72,7 @@ _REASONS = {  # an event as the operator reads it
     Event.FAILSAFE: "failsafe",
     Event.CANCEL: "operator cancel",
     Event.TELEMETRY_LOST: "telemetry lost",
+    Event.POSITION_LOST: "position lost",
     Event.PILOT_TAKEOVER: "pilot took over",
     Event.FRAME_TIMEOUT: "camera lost",
     Event.TAKEOVER_TIMEOUT: "mode not taken",

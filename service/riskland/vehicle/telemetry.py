@@ -6,6 +6,10 @@ The tracker takes each decoded MAVLink message with the time it arrived and keep
 - the slow state: flight mode, armed, system status (HEARTBEAT, and CURRENT_MODE between
   them), landed state
   (EXTENDED_SYS_STATE) and battery (BATTERY_STATUS);
+- whether the autopilot still knows where the vehicle is: the GPS fix (GPS_RAW_INT, both
+  autopilots) and ArduPilot's EKF flags (EKF_STATUS_REPORT). Each counts as lost only after it
+  has once been good, so a vehicle that flies without GPS is not taken to have lost it. PX4 stops
+  sending LOCAL_POSITION_NED while its estimate is invalid, which shows as stale telemetry;
 - the ground: the core's ground plane z = 0 is the home position's altitude (HOME_POSITION,
   set where the vehicle armed), not the EKF origin's, which can sit metres off it (1.4 m above
   the ground in PX4's SIH). North and east stay the EKF's.
@@ -113,6 +117,7 @@ class TelemetryTracker:
         self._position: deque[_Sample] = deque()
         self._attitude: deque[_Sample] = deque()
         self.home_down_m: float | None = None  # local z of the home position; None until it is known
+        self._estimate: dict[str, str | None] = {}  # source (gps, ekf): why it is lost now, None while good; absent until good once
 
     def from_autopilot(self, msg) -> bool:
         return msg.get_srcSystem() == self.autopilot_system_id and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -187,6 +192,26 @@ class TelemetryTracker:
     def _on_extended_sys_state(self, msg, t: float) -> str | None:
         self._replace_status(landed_state=msg.landed_state)
         return None
+
+    def _lost(self, source: str, why: str | None) -> None:
+        if why is None or source in self._estimate:
+            self._estimate[source] = why
+
+    def _on_gps_raw_int(self, msg, t: float) -> str | None:
+        fix = msg.fix_type
+        self._lost("gps", None if fix >= mavlink.GPS_FIX_TYPE_3D_FIX else f"GPS fix lost (fix type {fix})")
+        return None
+
+    def _on_ekf_status_report(self, msg, t: float) -> str | None:
+        flags = msg.flags
+        good = bool(flags & mavlink.EKF_POS_HORIZ_ABS) and not flags & mavlink.EKF_CONST_POS_MODE
+        self._lost("ekf", None if good else f"the EKF has no absolute horizontal position (flags 0x{flags:x})")
+        return None
+
+    @property
+    def position_lost(self) -> str | None:
+        """Why the autopilot's position estimate cannot be trusted now, or None while it can."""
+        return next((why for why in self._estimate.values() if why is not None), None)
 
     def _on_battery_status(self, msg, t: float) -> str | None:
         remaining = msg.battery_remaining if msg.battery_remaining >= 0 else None  # -1: not known
