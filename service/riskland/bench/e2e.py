@@ -80,7 +80,7 @@ def flight_log_latencies(records: list[dict]) -> dict[str, float | int | None]:
 
 
 @contextmanager
-def test_vehicle(autopilot: str, folder: Path) -> Iterator[tuple[str, str]]:
+def test_vehicle(autopilot: str, folder: Path, duration_s: float = 900.0) -> Iterator[tuple[str, str]]:
     """`riskland sim-vehicle` hovering 40 m over the scene's centre, in its own process as an
     autopilot would be; yields the companion's and a ground station's link URLs (listening on
     loopback). Its output goes to `folder`/vehicle.out, and is quoted when something fails."""
@@ -89,7 +89,7 @@ def test_vehicle(autopilot: str, folder: Path) -> Iterator[tuple[str, str]]:
     with output.open("w") as out:
         vehicle = subprocess.Popen(
             [sys.executable, "-m", "riskland.cli", "sim-vehicle", "--autopilot", autopilot, "--out", f"udpout://127.0.0.1:{companion}",
-             "--gcs", f"udpout://127.0.0.1:{gcs}", "--start", "0", "0", "40", "--duration", "900"],
+             "--gcs", f"udpout://127.0.0.1:{gcs}", "--start", "0", "0", "40", "--duration", f"{duration_s:g}"],
             stdout=out, stderr=subprocess.STDOUT,
         )  # fmt: skip
     try:

@@ -28,6 +28,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.frames < 200:
         raise RisklandError(f"--frames: at least 200 frames give a stable p95, got {args.frames}")
     config = load_config(args.config)
+    if args.soak is not None:
+        from riskland.bench.soak import format_soak_report, run_soak_bench
+
+        if not args.soak > 0:
+            raise RisklandError(f"--soak: must be > 0 minutes, got {args.soak}")
+        report = run_soak_bench(config, args.soak, args.autopilot, progress=not args.json and sys.stderr.isatty())
+        print(json.dumps(report) if args.json else format_soak_report(report))
+        return 0
     if args.e2e:
         from riskland.bench.e2e import format_e2e_report, run_e2e_bench
 
@@ -55,7 +63,9 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
     bench.add_argument("--config", help="TOML configuration (default: built-in defaults)")
     bench.add_argument("--e2e", action="store_true",
                        help="instead: fly riskland serve against the MAVLink test vehicle, for frame→setpoint latency, setpoint intervals and STANDBY CPU")
-    bench.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="--e2e: the test vehicle's dialect (default px4)")
+    bench.add_argument("--soak", type=float, metavar="MINUTES",
+                       help="instead: riskland serve in STANDBY beside the MAVLink test vehicle for MINUTES, then a landing: memory, threads, file descriptors, CPU and the flight log over that time")
+    bench.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="--e2e and --soak: the test vehicle's dialect (default px4)")
     bench.add_argument("--standby-s", type=float, default=20.0, help="--e2e: seconds of STANDBY to measure the CPU over, per setting (default 20)")
     bench.set_defaults(func=_cmd_bench)
 
