@@ -69,13 +69,8 @@ class FlightRecorder:
         gcs = config.gcs
         if not gcs.video_url:
             return None
-        try:
-            stream = LiveStream(gcs.video_url, self.camera_model, config.stabilizer.tau_m, gcs.video_fps, gcs.video_kbps)
-        except Exception as err:  # the picture is the operator's help, never a reason not to land
-            log.error("gcs.video_url: cannot stream to %s (%s); going on without the live view", gcs.video_url, err)
-            return None
         log.info("streaming the annotated camera view to %s (H.264 over RTP, %g fps, %d kbit/s)", gcs.video_url, gcs.video_fps, gcs.video_kbps)
-        return stream
+        return LiveStream(gcs.video_url, self.camera_model, config.stabilizer.tau_m, gcs.video_fps, gcs.video_kbps)
 
     # -- the flight log -----------------------------------------------------------------------
     def event(self, what: str, header: bool = False, **fields: object) -> None:
@@ -146,7 +141,11 @@ class FlightRecorder:
     def observe(self, decision: LanderDecision, telemetry: Telemetry | None, seen: tuple[RiskFrame, np.ndarray] | None) -> None:
         if self.live is not None and seen is not None:  # in STANDBY too: the warm frames
             elapsed = decision.t - self.episode.t_trigger if self.episode is not None else 0.0
-            self.live.offer(seen[1], seen[0].risk, decision, seen[0].pose, elapsed, decision.t)
+            try:
+                self.live.offer(seen[1], seen[0].risk, decision, seen[0].pose, elapsed, decision.t)
+            except Exception as err:  # the picture is the operator's help, never a reason not to land
+                log.error("gcs.video_url: cannot stream to %s (%s); going on without the live view", self.live.url, err)
+                self.live = None
         if self.episode is None:
             return
         self.episode.observe(decision, telemetry)

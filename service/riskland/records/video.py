@@ -126,26 +126,30 @@ class LandingVideo:
 class LiveStream:
     """The annotated camera view for the ground station (`gcs.video_url`): H.264 over RTP on
     UDP, at most `fps` frames a second. Drawing and encoding run in their own thread behind a
-    queue of two, so a frame the encoder has no time for is dropped, never waited for."""
+    queue of two, so a frame the encoder has no time for is dropped, never waited for. The
+    encoder starts with the first frame: a service that segments nothing streams nothing."""
 
     def __init__(self, url: str, camera: CameraModel, tau_m: float, fps: float, kbps: int, sdp: Path | None = None) -> None:
         self.url, self.period_s = url, 1.0 / fps
-        self._video = LandingVideo("rtp://" + url.removeprefix("udp://"), camera, tau_m, fps, queue_frames=2, output_params=rtp_params(fps, kbps, sdp))
+        self._open = lambda: LandingVideo("rtp://" + url.removeprefix("udp://"), camera, tau_m, fps, queue_frames=2, output_params=rtp_params(fps, kbps, sdp))
+        self._video: LandingVideo | None = None
         self._last_t = -math.inf
         self.offered = 0
 
     @property
     def dropped(self) -> int:
-        return self._video.dropped
+        return self._video.dropped if self._video is not None else 0
 
     def offer(self, image: np.ndarray, risk: np.ndarray | None, decision: LanderDecision, pose: Pose, elapsed_s: float, now: float) -> bool:
         """Queue this frame unless one went less than a period ago; whether it was taken."""
         if now - self._last_t < self.period_s:
             return False
         self._last_t = now
+        if self._video is None:
+            self._video = self._open()
         self.offered += 1
         self._video.add(image, risk, decision, pose, elapsed_s)
         return True
 
     def close(self) -> int:
-        return self._video.close()
+        return self._video.close() if self._video is not None else 0
