@@ -61,7 +61,7 @@ def test_systemds_state_directory_wins_then_the_key_then_the_log_folder() -> Non
 
 @given(age=st.floats(-100.0, 1000.0), refusal=st.sampled_from([None, "the vehicle is on the ground"]))
 def test_only_a_fresh_record_over_a_takeable_vehicle_is_resumed(age: float, refusal: str | None) -> None:
-    why = resume_refusal(RECORD, RECORD.updated_utc + age, 120.0, lambda: refusal)
+    why = resume_refusal(RECORD, RECORD.updated_utc + age, 120.0, refusal)
     if -5.0 <= age <= 120.0:
         assert why == refusal
     else:

@@ -132,10 +132,36 @@ async def until_landed(run: asyncio.Task, log_dir: Path) -> dict:
     return json.loads(records[-1].read_text())  # type: ignore[index]
 
 
+async def trigger_and_land(run: asyncio.Task, gcs_url: str, log_dir: Path) -> dict:
+    """The trigger command from the ground station's link, then until the landing record; the record."""
+    from riskland.vehicle.ground_station import result_name, send_command
+
+    answer = await asyncio.to_thread(send_command, gcs_url, TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET)
+    if answer != 0:
+        raise RisklandError(f"the daemon answered the trigger {result_name(answer)}")
+    return await until_landed(run, log_dir)
+
+
+@contextmanager
+def quiet_daemon() -> Iterator[None]:
+    """The daemon's status lines held back: they would break a progress bar."""
+    riskland_log = logging.getLogger("riskland")
+    level = riskland_log.level
+    riskland_log.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        riskland_log.setLevel(level)
+
+
+def beside(config: Config, companion_url: str, log_dir: Path) -> Config:
+    """`config` flown beside the test vehicle, logging to `log_dir`."""
+    return dataclasses.replace(config, link=dataclasses.replace(config.link, url=companion_url), log=dataclasses.replace(config.log, dir=str(log_dir)))
+
+
 async def _session(config: Config, standby_s: float, gcs_url: str | None, bar: tqdm) -> dict[str, object]:
     """One daemon: ready, `standby_s` of STANDBY measured, then (with `gcs_url`) a landing."""
     from riskland.daemon.service import Daemon
-    from riskland.vehicle.ground_station import result_name, send_command
 
     children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the stream's encoder is a child, counted once it exits
     started = time.monotonic()
@@ -151,10 +177,7 @@ async def _session(config: Config, standby_s: float, gcs_url: str | None, bar: t
         bar.update()
         if gcs_url is None:
             return result
-        answer = await asyncio.to_thread(send_command, gcs_url, TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET)
-        if answer != 0:
-            raise RisklandError(f"the daemon answered the trigger {result_name(answer)}")
-        result["landing"] = await until_landed(run, Path(config.log.dir))
+        result["landing"] = await trigger_and_land(run, gcs_url, Path(config.log.dir))
         bar.update()
         return result
     finally:
@@ -170,19 +193,12 @@ def run_e2e_bench(config: Config, autopilot: str = "px4", standby_s: float = 20.
     """The daemon against the test vehicle hovering 40 m over the built-in scene: STANDBY CPU
     (warm memory off, then at the configured rate) and one landing's latencies."""
     with tempfile.TemporaryDirectory(prefix="riskland-e2e-") as tmp, test_vehicle(autopilot, Path(tmp)) as (companion_url, gcs_url):
-        link = dataclasses.replace(config.link, url=companion_url)
         cold_log, warm_log = Path(tmp) / "cold", Path(tmp) / "warm"
-        cold = dataclasses.replace(config, link=link, log=dataclasses.replace(config.log, dir=str(cold_log)), service=dataclasses.replace(config.service, warm_rate_hz=0.0))
-        warm = dataclasses.replace(config, link=link, log=dataclasses.replace(config.log, dir=str(warm_log)))
-        riskland_log = logging.getLogger("riskland")
-        level = riskland_log.level
-        riskland_log.setLevel(logging.ERROR)  # the daemon's status lines would break the bar
-        try:
-            with tqdm(total=3, desc="e2e bench", unit="phase", disable=not progress, leave=False) as bar:
-                cold_result = asyncio.run(_session(cold, standby_s, None, bar))
-                warm_result = asyncio.run(_session(warm, standby_s, gcs_url, bar))
-        finally:
-            riskland_log.setLevel(level)
+        cold = dataclasses.replace(beside(config, companion_url, cold_log), service=dataclasses.replace(config.service, warm_rate_hz=0.0))
+        warm = beside(config, companion_url, warm_log)
+        with quiet_daemon(), tqdm(total=3, desc="e2e bench", unit="phase", disable=not progress, leave=False) as bar:
+            cold_result = asyncio.run(_session(cold, standby_s, None, bar))
+            warm_result = asyncio.run(_session(warm, standby_s, gcs_url, bar))
         records = [json.loads(line) for path in sorted(warm_log.glob("flight-*.jsonl")) for line in path.read_text().splitlines() if line.strip()]
     landing = warm_result["landing"]
     assert isinstance(landing, dict)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
-import logging
 import os
 import tempfile
 import time
@@ -23,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from riskland.bench.e2e import TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET, test_vehicle, until_landed, until_ready
+from riskland.bench.e2e import beside, quiet_daemon, test_vehicle, trigger_and_land, until_ready
 from riskland.config import Config
 from riskland.errors import RisklandError
 
@@ -83,7 +82,6 @@ def soak_report(samples: list[Sample], landing: dict) -> dict[str, object]:
 
 async def _soak(config: Config, seconds: float, gcs_url: str, sample_s: float, bar: tqdm) -> tuple[list[Sample], dict]:
     from riskland.daemon.service import Daemon
-    from riskland.vehicle.ground_station import result_name, send_command
 
     log_dir = Path(config.log.dir)
     daemon = Daemon(config)
@@ -98,10 +96,7 @@ async def _soak(config: Config, seconds: float, gcs_url: str, sample_s: float, b
                 raise RisklandError("the daemon stopped during the soak")
             samples.append(sample(log_dir))
             bar.update(round(samples[-1].t - samples[-2].t))
-        answer = await asyncio.to_thread(send_command, gcs_url, TRIGGER_COMMAND, TRIGGER_COMMAND_TARGET)
-        if answer != 0:
-            raise RisklandError(f"the daemon answered the trigger {result_name(answer)} after the soak")
-        return samples, await until_landed(run, log_dir)
+        return samples, await trigger_and_land(run, gcs_url, log_dir)
     finally:
         daemon.request_stop("soak done")
         await run
@@ -110,15 +105,9 @@ async def _soak(config: Config, seconds: float, gcs_url: str, sample_s: float, b
 def run_soak_bench(config: Config, minutes: float, autopilot: str = "px4", sample_s: float = 10.0, progress: bool = True) -> dict[str, object]:
     seconds = minutes * 60.0
     with tempfile.TemporaryDirectory(prefix="riskland-soak-") as tmp, test_vehicle(autopilot, Path(tmp), duration_s=seconds + 600) as (companion_url, gcs_url):
-        soaked = dataclasses.replace(config, link=dataclasses.replace(config.link, url=companion_url), log=dataclasses.replace(config.log, dir=str(Path(tmp) / "logs")))
-        riskland_log = logging.getLogger("riskland")
-        level = riskland_log.level
-        riskland_log.setLevel(logging.ERROR)  # the daemon's status lines would break the bar
-        try:
-            with tqdm(total=round(seconds), desc="soak in STANDBY", unit="s", disable=not progress, leave=False) as bar:
-                samples, landing = asyncio.run(_soak(soaked, seconds, gcs_url, min(sample_s, max(seconds / 3, 0.5)), bar))
-        finally:
-            riskland_log.setLevel(level)
+        soaked = beside(config, companion_url, Path(tmp) / "logs")
+        with quiet_daemon(), tqdm(total=round(seconds), desc="soak in STANDBY", unit="s", disable=not progress, leave=False) as bar:
+            samples, landing = asyncio.run(_soak(soaked, seconds, gcs_url, min(sample_s, max(seconds / 3, 0.5)), bar))
     return {"autopilot": autopilot, "warm_rate_hz": config.service.warm_rate_hz, **soak_report(samples, landing)}
 
 

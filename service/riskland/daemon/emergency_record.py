@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import logging
 import os
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -103,12 +102,12 @@ class EmergencyFile:
             pass
 
 
-def resume_refusal(record: EmergencyRecord, now_utc: float, within_s: float, takeover_refusal: Callable[[], str | None]) -> str | None:
+def resume_refusal(record: EmergencyRecord, now_utc: float, within_s: float, takeover_refusal: str | None) -> str | None:
     """Why an emergency left behind is not to be resumed now, or None to resume it."""
     age = record.age_s(now_utc)
     if age > within_s:
         return f"it is {age:.0f} s old, beyond service.resume_within_s ({within_s:g} s)"
     if age < -5.0:
         return f"its time is {-age:.0f} s in the future: the clock changed"
-    return takeover_refusal()
+    return takeover_refusal
 

@@ -16,6 +16,7 @@ from riskland.camera.opencv_source import OpenCVSource
 from riskland.camera.scene_source import SceneSource
 from riskland.config import Config
 from riskland.control.lander import LanderDecision, State
+from riskland.daemon.link_setup import STALE_S
 from riskland.telemetry import Telemetry
 from riskland.vehicle import statustext
 from riskland.vehicle.link import AutopilotLink
@@ -23,8 +24,6 @@ from riskland.vehicle.statustext import SEVERITY, GcsText, Narrator, TextLimit
 from riskland.vehicle.telemetry import TelemetryTracker
 
 log = logging.getLogger("riskland")
-
-_TELEMETRY_LOST_S = 2.0  # as the link's rate requests take it (link_setup._STALE_S)
 
 
 class GcsTexts:
@@ -68,7 +67,7 @@ class Health:
             (log.info if camera_ok else log.error)("camera %s", "back" if camera_ok else f"lost: no frame for {self.camera_timeout_s:g} s (lander.frame_timeout_s); riskland cannot land")
             self.texts.send(statustext.camera(lost=not camera_ok))
         telemetry = self.tracker.latest()
-        telemetry_ok = telemetry is None or now - telemetry.t <= _TELEMETRY_LOST_S
+        telemetry_ok = telemetry is None or now - telemetry.t <= STALE_S
         if telemetry_ok is not self.telemetry_ok:
             self.telemetry_ok = telemetry_ok
             self.texts.send(statustext.telemetry(lost=not telemetry_ok))

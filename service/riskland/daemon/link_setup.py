@@ -36,7 +36,7 @@ _MESSAGE_RATES_HZ = {
 }
 _EKF_RATES_HZ = {Autopilot.ARDUPILOT: {mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 2.0}}  # ArduPilot's estimator flags; PX4 has no such message
 _MODE_RATE_HZ = 10.0
-_STALE_S = 2.0  # telemetry this old is taken to have stopped
+STALE_S = 2.0  # telemetry this old is taken to have stopped
 _REASK_S = 5.0  # …and the rates are asked for again at most this often
 
 
@@ -62,7 +62,7 @@ class TelemetryRates:
     def reask_if_stopped(self) -> bool:
         """Ask again when telemetry has stopped; whether it did."""
         now, telemetry = self.clock(), self.tracker.latest()
-        if (telemetry is None or now - telemetry.t > _STALE_S) and now - self.last_request > _REASK_S:
+        if (telemetry is None or now - telemetry.t > STALE_S) and now - self.last_request > _REASK_S:
             self.request()
             return True
         return False

@@ -36,7 +36,7 @@ class Resumption:
         while self.clock() < deadline and self.triggers.takeover_refusal(self.clock()) is not None:
             await asyncio.sleep(0.05)
         now = self.wall()
-        refusal = resume_refusal(record, now, self.config.service.resume_within_s, lambda: self.triggers.takeover_refusal(self.clock()))
+        refusal = resume_refusal(record, now, self.config.service.resume_within_s, self.triggers.takeover_refusal(self.clock()))
         first = f"the {record.trigger.get('kind')} emergency that process {record.pid} left {record.age_s(now):.1f} s ago"
         if refusal is not None:
             log.warning("not resuming %s: %s", first, refusal)

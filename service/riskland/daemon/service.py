@@ -112,9 +112,10 @@ class Daemon:
             self.handback.commander = connection.commander
             self.recorder.started(self.config, str(self.link.url))
             status = self.tracker.status
-            self.notifier.ready(f"STANDBY; {status.autopilot.value if status else 'autopilot'} on {self.link.url}")
+            autopilot = status.autopilot.value if status else ""
+            self.notifier.ready(f"STANDBY; {autopilot or 'autopilot'} on {self.link.url}")
             self.health.check()
-            self.texts.send(statustext.standby(status.autopilot.value if status else ""))
+            self.texts.send(statustext.standby(autopilot))
             await self.resumption.check()
             self._tasks = [
                 asyncio.create_task(coro, name=name)

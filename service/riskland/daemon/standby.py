@@ -46,7 +46,10 @@ class TriggerHandler:
         caller has checked may be resumed."""
         log.warning("failsafe: %s", trigger.describe())
         self.failsafe = trigger
-        self._event("trigger", action=trigger.action.value, trigger_kind=trigger.kind, source=list(trigger.source), detail=trigger.detail, state=self._state().value, result=None)
+        self._logged(trigger, self._state(), None)
+
+    def _logged(self, trigger: Trigger, state: State, result: int | None) -> None:
+        self._event("trigger", action=trigger.action.value, trigger_kind=trigger.kind, source=list(trigger.source), detail=trigger.detail, state=state.value, result=result)
 
     def takeover_refusal(self, now: float) -> str | None:
         return self.tracker.takeover_refusal(now, self.config.triggers.min_altitude_m, self.config.lander.telemetry_timeout_s)
@@ -63,9 +66,11 @@ class TriggerHandler:
 
     def _position_trigger(self, msg: Any, t: float) -> Trigger | None:
         """`triggers.position_lost`: a trigger as the estimate is lost, once per loss."""
+        if not self.config.triggers.position_lost:
+            return None
         lost, was = self.tracker.position_lost, self._position_lost
         self._position_lost = lost
-        if not self.config.triggers.position_lost or lost is None or was is not None:
+        if lost is None or was is not None:
             return None
         return Trigger(t, Action.FAILSAFE, "position", (msg.get_srcSystem(), msg.get_srcComponent()), lost)
 
@@ -91,6 +96,6 @@ class TriggerHandler:
             else:
                 self.failsafe = trigger
                 log.warning("failsafe: %s", trigger.describe())
-        self._event("trigger", action=trigger.action.value, trigger_kind=trigger.kind, source=list(trigger.source), detail=trigger.detail, state=state.value, result=result)
+        self._logged(trigger, state, result)
         if trigger.command is not None:
             self.link.send_ack(trigger.command, result, trigger.source)
