@@ -363,6 +363,16 @@ def serving(flight: Flight, tmp: Path, name: str, shipped: Path | None = None, *
         yield proc, log_dir
 
 
+@contextmanager
+def descending(flight: Flight, tmp: Path, name: str) -> Iterator[tuple[subprocess.Popen, Path]]:
+    """`riskland serve`, triggered over a 40 m hover; it yields once riskland descends."""
+    flight.hover_at(40)
+    with serving(flight, tmp, name) as (proc, log_dir):
+        take_over(flight)
+        wait_for_state(log_dir, "DESCEND", 40)
+        yield proc, log_dir
+
+
 def take_over(flight: Flight, **trigger: int | None) -> float:
     """Send the trigger; returns how long the autopilot took to report riskland's mode."""
     gcs, mode = flight.gcs, flight.profile.offboard
@@ -475,10 +485,7 @@ def fly_sigterm_during_descent(flight: Flight, tmp: Path) -> None:
     """SIGTERM while descending: riskland hands back to the autopilot's land mode before it
     exits, and its flight log is whole up to its last second."""
     gcs, profile = flight.gcs, flight.profile
-    flight.hover_at(40)
-    with serving(flight, tmp, "sigterm") as (proc, log_dir):
-        take_over(flight)
-        wait_for_state(log_dir, "DESCEND", 40)
+    with descending(flight, tmp, "sigterm") as (proc, log_dir):
         time.sleep(1.0)
         t_term = time.monotonic()
         proc.send_signal(signal.SIGTERM)
@@ -507,10 +514,7 @@ def fly_pilot_override(flight: Flight, tmp: Path) -> None:
     """A mode change away from riskland's during the descent: it stops commanding within 0.5 s
     and reports HANDBACK, and the pilot's mode stands."""
     gcs, profile = flight.gcs, flight.profile
-    flight.hover_at(40)
-    with serving(flight, tmp, "override") as (proc, log_dir):
-        take_over(flight)
-        wait_for_state(log_dir, "DESCEND", 40)
+    with descending(flight, tmp, "override") as (proc, log_dir):
         t_switch = time.monotonic()  # the autopilot cannot switch before it is asked
         flight.set_mode(profile.hover)
         wait_for_state(log_dir, "HANDBACK", 5)
@@ -545,10 +549,7 @@ def fly_killed_and_resumed(flight: Flight, tmp: Path) -> dict:
     from riskland.records.decision_log import read_decisions
 
     gcs, profile = flight.gcs, flight.profile
-    flight.hover_at(40)
-    with serving(flight, tmp, "killed") as (proc, log_dir):
-        take_over(flight)
-        wait_for_state(log_dir, "DESCEND", 40)
+    with descending(flight, tmp, "killed") as (proc, log_dir):
         gcs.wait("the descent below 25 m", lambda s: s.altitude < 25.0, 60)
         t_kill = time.monotonic()
         proc.kill()

@@ -23,16 +23,9 @@ from riskland.geometry import CameraModel
 from riskland.telemetry import FlightMode, Telemetry
 from riskland.vehicle.dialect import Autopilot
 from riskland.vehicle.triggers import Action, Trigger
+from fake_clock import Clock
 
 TRIGGER = Trigger(100.0, Action.FAILSAFE, "command", (255, 190), "trigger command 31010", 31010)
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.t = 100.0
-
-    def __call__(self) -> float:
-        return self.t
 
 
 class Tracker:
@@ -115,7 +108,7 @@ class Commander:
 class Setup:
     def __init__(self) -> None:
         self.config = Config()
-        self.clock = Clock()
+        self.clock = Clock(100.0)
         self.tracker, self.triggers, self.frames = Tracker(self.clock), Triggers(), NewestFrame()
         self.recorder, self.status, self.commander = Recorder(), StatusLines(), Commander()
         self.stalls: list[float] = []

@@ -12,14 +12,7 @@ from riskland.config import Config
 from riskland.daemon.gcs_texts import GcsTexts, Health
 from riskland.telemetry import Telemetry
 from riskland.vehicle.statustext import CRITICAL, INFO, NOTICE, WARNING, GcsText
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.t = 100.0
-
-    def __call__(self) -> float:
-        return self.t
+from fake_clock import Clock
 
 
 class Link:
@@ -32,7 +25,7 @@ class Link:
 
 
 def texts(**gcs: object) -> tuple[GcsTexts, Link, Clock]:
-    config, link, clock = Config(), Link(), Clock()
+    config, link, clock = Config(), Link(), Clock(100.0)
     return GcsTexts(replace(config, gcs=replace(config.gcs, **gcs)), link, clock), link, clock  # type: ignore[arg-type]
 
 

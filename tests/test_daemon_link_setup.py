@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import all as mavlink
 from riskland.daemon.link_setup import TelemetryRates, heartbeat_loop, read_params
 from riskland.telemetry import Telemetry
 from riskland.vehicle.dialect import Autopilot
+from fake_clock import Clock
 
 
 class Params:
@@ -42,14 +43,6 @@ async def test_the_first_group_the_autopilot_knows_whole_is_read() -> None:
 
 async def test_an_autopilot_that_knows_no_group_gives_no_parameters() -> None:
     assert await read_params(Params({"A": 1.0}), (("A", "B"), ("C",))) == {}  # never a group in part
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def __call__(self) -> float:
-        return self.t
 
 
 class Link:

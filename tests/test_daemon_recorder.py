@@ -22,6 +22,7 @@ from riskland.errors import RisklandError
 from riskland.geometry import CameraModel
 from riskland.telemetry import Telemetry
 from riskland.vehicle.triggers import Action, Trigger
+from fake_clock import Clock
 
 WALL = 1_700_000_000.0
 TRIGGER = Trigger(10.0, Action.FAILSAFE, "battery", (1, 1), "charge_state CRITICAL")
@@ -33,18 +34,10 @@ def source() -> SceneSource:
     return SceneSource(open_scene(config.camera), CameraModel.from_config(config.camera), config.camera.origin_ne_m, 0.0)
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.t = 10.0
-
-    def __call__(self) -> float:
-        return self.t
-
-
 def recorder(tmp_path: Path, source: SceneSource) -> FlightRecorder:
     config = Config(log=LogConfig(dir=str(tmp_path / "logs")))
     camera = CameraModel.from_config(config.camera)
-    return FlightRecorder(config, camera, open_flight_logs(config, lambda: WALL), source, "oracle", Clock(), lambda: WALL)
+    return FlightRecorder(config, camera, open_flight_logs(config, lambda: WALL), source, "oracle", Clock(10.0), lambda: WALL)
 
 
 def decision(t: float, state: State = State.STANDBY, event: Event | None = None) -> LanderDecision:

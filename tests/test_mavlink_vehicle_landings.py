@@ -21,7 +21,7 @@ import pytest
 from riskland.bench.e2e import free_udp_port
 from riskland.emulation.mavlink_vehicle import DROP_COMPANION_LINK, LOSE_POSITION
 from riskland.vehicle.dialect import Autopilot
-from sitl import ARDUPILOT, CANCEL, PX4, Flight, FlightScenarios, landings, mode_after, read_flight_log, serving, take_over, wait_for_state
+from sitl import ARDUPILOT, CANCEL, PX4, Flight, FlightScenarios, descending, landings, mode_after, read_flight_log, serving, take_over, wait_for_state
 
 PROFILES = {"px4": PX4, "ardupilot": ARDUPILOT}
 
@@ -164,10 +164,7 @@ class TestSimVehicle(FlightScenarios):
 
     def test_a_lost_link_aborts_leaving_the_vehicle_to_its_own_failsafe(self, flight: Flight, tmp_path: Path) -> None:
         gcs, profile = flight.gcs, flight.profile
-        flight.hover_at(40)
-        with serving(flight, tmp_path, "linkloss") as (proc, log_dir):
-            take_over(flight)
-            wait_for_state(log_dir, "DESCEND", 40)
+        with descending(flight, tmp_path, "linkloss") as (proc, log_dir):
             t_drop = time.monotonic()
             assert gcs.command_acked(DROP_COMPANION_LINK, 3.0) == 0  # the companion's link goes silent for 3 s
             wait_for_state(log_dir, "ABORT", 5)
@@ -190,10 +187,7 @@ class TestSimVehicle(FlightScenarios):
         aborts to the autopilot's land mode at the next report, and says why to the ground
         station. The estimate comes back 5 s later, for the next scenario."""
         gcs, profile = flight.gcs, flight.profile
-        flight.hover_at(40)
-        with serving(flight, tmp_path, "position") as (proc, log_dir):
-            take_over(flight)
-            wait_for_state(log_dir, "DESCEND", 40)
+        with descending(flight, tmp_path, "position") as (proc, log_dir):
             t_lost = time.monotonic()
             assert gcs.command_acked(LOSE_POSITION, 5.0) == 0
             wait_for_state(log_dir, "ABORT", 5)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl import ARDUPILOT, Flight, FlightScenarios, landings, mode_after, read_flight_log, serving, sitl_flight, static_truth, take_over, wait_for_state
+from sitl import ARDUPILOT, Flight, FlightScenarios, descending, landings, mode_after, read_flight_log, serving, sitl_flight, static_truth, wait_for_state
 
 
 @pytest.fixture(scope="module")
@@ -32,14 +32,11 @@ def test_a_lost_gps_during_the_descent_hands_back_to_land(flight: Flight, tmp_pa
     loses the absolute position, and riskland, which can no longer place its spot, aborts to
     LAND at once. The GPS comes back for the next scenario once the vehicle is down."""
     gcs = flight.gcs
-    flight.hover_at(40)
     try:
-        with serving(flight, tmp_path, "gps") as (proc, log_dir):
-            take_over(flight)
-            wait_for_state(log_dir, "DESCEND", 40)
+        with descending(flight, tmp_path, "gps") as (proc, log_dir):
             t_off = time.monotonic()
-            for name in ("SIM_GPS_DISABLE", "SIM_GPS1_ENABLE"):  # before 4.6, and after
-                gcs.set_param(name, 1.0 if name == "SIM_GPS_DISABLE" else 0.0)
+            gcs.set_param("SIM_GPS_DISABLE", 1.0)  # before 4.6
+            gcs.set_param("SIM_GPS1_ENABLE", 0.0)  # and after
             wait_for_state(log_dir, "ABORT", 10)
             seen = gcs.wait("LAND after the GPS went", lambda s: mode_after(s, t_off, {"LAND"}) is not None, 3)
             gcs.wait("riskland's ABORT text", lambda s: any(w >= t_off and text == "riskland: ABORT position lost -> land" for w, _, text in s.companion_texts), 3)

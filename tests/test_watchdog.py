@@ -5,14 +5,7 @@ from __future__ import annotations
 import time
 
 from riskland.daemon.watchdog import ControlWatchdog
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def __call__(self) -> float:
-        return self.t
+from fake_clock import Clock
 
 
 def test_silence_in_control_fires_once_and_a_beat_out_of_control_rearms() -> None:
