@@ -13,8 +13,9 @@ import pytest
 from riskland.errors import RisklandError
 from riskland.perception.classes import Cls, load_risk_table, risk_lut
 from riskland.perception.encodings import IGNORE
-from riskland.training.campus_maps import MapGuards, guard, load_campus_maps, place_of, places_trained_on, trained_on_entry
+from riskland.training.campus_maps import MapGuards, Teaching, guard, load_campus_maps, place_of, places_trained_on, trained_on_entry
 from riskland.training.evaluate import campus_scores, evaluate
+from riskland.training.label_sets import GRASS_OR_SOIL
 
 SDD = Path(__file__).resolve().parents[2] / "shared" / "data" / "stanford_drone"
 NO_GUARDS = MapGuards(agents_px=None, edge_m=0.0, canopy=False)
@@ -42,6 +43,14 @@ def test_each_frame_loads_with_its_map_in_rikslands_ids_its_place_and_its_scale(
     assert [place_of(f) for f in frames] == ["hyang", "quad"]
     assert {f.source for f in frames} == {"stanford"} and all(f.metres_per_pixel == 0.04 for f in frames)
     assert frames[0].labels[0, 0] == Cls.SOIL and frames[0].labels[0, 59] == Cls.TREE
+
+
+def test_training_can_read_the_terrain_as_grass_or_soil_and_evaluation_reads_it_as_soil(tmp_path: Path) -> None:
+    root = _campus(tmp_path)
+    (taught,) = load_campus_maps(root, places=("hyang",), guards=NO_GUARDS, teaching=Teaching(terrain="grass-or-soil"))
+    (scored,) = load_campus_maps(root, places=("hyang",), guards=NO_GUARDS)
+    assert (taught.labels[:, :30] == GRASS_OR_SOIL).all() and (scored.labels[:, :30] == Cls.SOIL).all()
+    assert np.array_equal(taught.labels[:, 30:], scored.labels[:, 30:])  # the trees as before
 
 
 def test_a_held_out_place_is_left_out_whole(tmp_path: Path) -> None:

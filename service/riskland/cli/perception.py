@@ -138,9 +138,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
         raise RisklandError("--finetune: starts from a whole trained model; --init from pretrained weights: give one")
     campus = _campus_places(args)
     if campus:
-        from riskland.training.campus_maps import load_campus_maps
+        from riskland.training.campus_maps import Teaching, load_campus_maps
 
-        real += load_campus_maps(args.stanford, campus)
+        real += load_campus_maps(args.stanford, campus, teaching=Teaching(args.campus_structure, args.campus_terrain))
     for flag in ("real_share", "paste_share", "woods", "street_trees", "extra_share"):
         if not 0.0 <= getattr(args, flag) <= 1.0:
             raise RisklandError(f"--{flag.replace('_', '-')}: must be within 0..1, got {getattr(args, flag)}")
@@ -177,6 +177,14 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--dataset", action="append", default=[], metavar="FOLDER:ENCODING:MPP|SCALES.csv", help="images/ + masks/ dataset, at one scale or each image at its own (a stem,metres_per_pixel table); repeatable")
     train.add_argument("--stanford", metavar="DIR", help="also train on the Stanford campus frames and Y-Net's maps of them (../shared/data/stanford_drone)")
     train.add_argument("--hold-out-place", action="append", default=[], metavar="PLACE", help="leave a Stanford place out (bookstore, deathCircle, gates, hyang, quad); repeatable")
+    train.add_argument(
+        "--campus-structure", choices=("building", "ignore"), default="building",
+        help="what the maps' structure polygons teach: building (default), or nothing, since one polygon draws walls, planters, courtyards and roofs alike",
+    )
+    train.add_argument(
+        "--campus-terrain", choices=("soil", "grass-or-soil"), default="soil",
+        help="what the maps' terrain (lawn and bare ground) teaches: soil (default), or either of grass and soil, as the network prefers",
+    )
     train.add_argument("--no-synthetic", action="store_true", help="do not train on the synthetic generator")
     train.add_argument("--widths", type=int, nargs="+", help="channels per U-Net level (default: five levels, 16 32 64 128 128)")
     train.add_argument("--input-hw", type=int, nargs=2, metavar=("H", "W"), help="the network's input size, divisible by 32 (default 192 320)")

@@ -11,6 +11,13 @@ teaching the network the wrong thing; each marks pixels IGNORE, and each can be 
 - `canopy`: vegetation-coloured pixels inside pavement and road are ignored, since a canopy over
   a path is often drawn as the pavement below it, and tree crowns must not be learnt as paving.
 
+Two choices say what training is taught from the maps' coarsest classes (`Teaching`):
+- `structure`: "building", or "ignore", since one polygon draws walls, planters, courtyards and
+  roofs alike, and teaching it as building raises the false alarms on other sources;
+- `terrain`: "soil", or "grass-or-soil", a set label (training/label_sets.py) that lets the
+  network keep a green lawn as grass, as the finer sources draw it.
+Evaluation reads the maps with the defaults, so that every model is scored alike.
+
 Several videos of one place overlap almost entirely, so a place (bookstore, deathCircle, gates,
 hyang, quad) is the unit to hold out, never a video."""
 
@@ -29,10 +36,12 @@ from riskland.errors import RisklandError
 from riskland.perception.classes import Cls
 from riskland.perception.encodings import IGNORE, YNET
 from riskland.training.data import LabelledImage
+from riskland.training.label_sets import GRASS_OR_SOIL
 
 PLACES = ("bookstore", "deathCircle", "gates", "hyang", "quad")
 SOURCE = "stanford"
 _FRAME = re.compile(r"(?P<place>[A-Za-z]+)_video(?P<video>\d+)$")
+_STRUCTURE, _TERRAIN = 3, 4  # Y-Net's ids
 _EXG_MIN = 20  # excess green 2G − R − B above which a pixel looks like foliage (8-bit BGR)
 
 
@@ -41,6 +50,31 @@ class MapGuards:
     agents_px: int | None = 6
     edge_m: float = 0.5
     canopy: bool = True
+
+
+STRUCTURE_CHOICES = ("building", "ignore")
+TERRAIN_CHOICES = ("soil", "grass-or-soil")
+
+
+@dataclass(frozen=True)
+class Teaching:
+    structure: str = "building"
+    terrain: str = "soil"
+
+    def __post_init__(self) -> None:
+        if self.structure not in STRUCTURE_CHOICES:
+            raise RisklandError(f"campus structure: {self.structure!r} is not one of {', '.join(STRUCTURE_CHOICES)}")
+        if self.terrain not in TERRAIN_CHOICES:
+            raise RisklandError(f"campus terrain: {self.terrain!r} is not one of {', '.join(TERRAIN_CHOICES)}")
+
+    def apply(self, ids: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        """`labels` (riskland ids of the Y-Net map `ids`) as this teaching reads them."""
+        out = labels.copy()
+        if self.structure == "ignore":
+            out[ids == _STRUCTURE] = IGNORE
+        if self.terrain == "grass-or-soil":
+            out[(ids == _TERRAIN) & (labels != IGNORE)] = GRASS_OR_SOIL
+        return out
 
 
 def place_of(image: LabelledImage) -> str:
@@ -93,9 +127,11 @@ def guard(image: np.ndarray, labels: np.ndarray, agents: np.ndarray, metres_per_
     return out
 
 
-def load_campus_maps(root: str | Path, places: tuple[str, ...] = PLACES, guards: MapGuards = MapGuards()) -> list[LabelledImage]:
-    """Every frame of `places` that has a map, its labels in riskland's ids with the guards
-    applied, named stanford/<place>_video<N>."""
+def load_campus_maps(
+    root: str | Path, places: tuple[str, ...] = PLACES, guards: MapGuards = MapGuards(), teaching: Teaching = Teaching()
+) -> list[LabelledImage]:
+    """Every frame of `places` that has a map, its labels in riskland's ids with the guards and
+    the teaching applied, named stanford/<place>_video<N>."""
     root = Path(root)
     unknown = sorted(set(places) - set(PLACES))
     if unknown:
@@ -118,6 +154,6 @@ def load_campus_maps(root: str | Path, places: tuple[str, ...] = PLACES, guards:
             raise RisklandError(f"{root / 'estimated_scales.yaml'}: no scale for {key}")
         annotations = root / "annotations" / f"{map_path.stem}.txt"
         boxes = AgentTracks.read_sdd(annotations).at(0.0).boxes if annotations.is_file() else np.zeros((0, 4))
-        labels = guard(image, YNET.to_internal(ids), boxes, scales[key], guards)
+        labels = teaching.apply(ids, guard(image, YNET.to_internal(ids), boxes, scales[key], guards))
         out.append(LabelledImage(f"{SOURCE}/{map_path.stem}", image, labels, scales[key]))
     return out

@@ -23,6 +23,7 @@ from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import NO_GROUND, Cls
 from riskland.perception.encodings import ENCODINGS, IGNORE, ISPRS, LOVEDA
+from riskland.training.label_sets import GRASS_OR_SOIL
 from riskland.training.scales import check_covers, read_scales
 
 _IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
@@ -232,7 +233,7 @@ class Cutout:
 
 _PASTE_CLASSES = (Cls.VEHICLE, Cls.PERSON, Cls.BIKE)
 # Open ground a pasted object may stand on; cars on roofs would teach the wrong context.
-_PASTE_GROUND = np.array([Cls.PAVED, Cls.SIDEWALK, Cls.GRASS, Cls.SOIL], np.uint8)
+_PASTE_GROUND = np.array([Cls.PAVED, Cls.SIDEWALK, Cls.GRASS, Cls.SOIL, GRASS_OR_SOIL], np.uint8)
 
 
 def cut_objects(pairs: list[LabelledImage], area_m2: tuple[float, float] = (0.15, 60.0)) -> list[Cutout]:

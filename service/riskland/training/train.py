@@ -13,17 +13,16 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.nn import functional as F
 from tqdm import tqdm
 
 from riskland.perception.classes import Cls
 from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews, cut_objects, samples
-from riskland.perception.encodings import IGNORE
 from riskland.errors import RisklandError
 from riskland.perception.model_meta import DEFAULT_WIDTHS, ModelMeta
 from riskland.perception.torch_model import build_network, load_model, save_checkpoint
 from riskland.perception.unet import UNet
 from riskland.training.imagenet import load_imagenet_encoder
+from riskland.training.losses import set_aware_cross_entropy
 from riskland.training.pretrain import load_pretrained
 from riskland.training.tensors import to_tensors
 
@@ -118,7 +117,7 @@ def train(
     bar = tqdm(range(start, config.steps), desc="training", unit="step", initial=start, total=config.steps, disable=not progress)
     for step in bar:
         x, y = to_tensors([next(stream) for _ in range(config.batch)], meta)
-        loss = F.cross_entropy(model(x), y, weight=weights, ignore_index=IGNORE)
+        loss = set_aware_cross_entropy(model(x), y, weights)
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         optimiser.step()
