@@ -14,7 +14,7 @@ from riskland.errors import RisklandError
 from riskland.perception.classes import Cls, load_risk_table, risk_lut
 from riskland.perception.encodings import IGNORE
 from riskland.training.campus_maps import MapGuards, Teaching, guard, load_campus_maps, place_of, places_trained_on, trained_on_entry
-from riskland.training.evaluate import campus_scores, evaluate
+from riskland.training.evaluate import campus_scores, count, evaluate, scores
 from riskland.training.label_sets import GRASS_OR_SOIL
 
 SDD = Path(__file__).resolve().parents[2] / "shared" / "data" / "stanford_drone"
@@ -118,6 +118,25 @@ def test_the_campus_scores_catch_hazards_read_as_lawn_and_lawn_read_as_hazard(tm
     roofs = campus_scores(evaluate(_ReadsEverythingAs(Cls.BUILDING), frames, lut, gsd_m=0.04))
     assert roofs.hazard_read_safe == 0.0 and roofs.terrain_flagged_high == 1.0
     assert roofs.high_risk_iou == pytest.approx(0.5, abs=0.01)  # half the ground is tree
+
+
+class _ReadsLeftAsLawn(_ReadsEverythingAs):
+    """Lawn on the left third of every frame, roof elsewhere: frames score differently."""
+
+    def classes_and_risk(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ids = np.full(image.shape[:2], int(Cls.BUILDING), np.uint8)
+        ids[:, : image.shape[1] // 3] = Cls.GRASS
+        return ids, cv2.LUT(ids, self.lut)
+
+
+def test_counts_of_two_places_add_up_to_the_pooled_scores(tmp_path: Path) -> None:
+    root = _campus(tmp_path)
+    cv2.imwrite(str(root / "semantic" / "quad_video1.png"), np.full((40, 60), 1, np.uint8))  # all pavement
+    frames = load_campus_maps(root, guards=NO_GUARDS)
+    seg, lut = _ReadsLeftAsLawn(Cls.GRASS), risk_lut(load_risk_table())
+    pooled = scores(count(seg, frames[:1], gsd_m=0.04) + count(seg, frames[1:], gsd_m=0.04), lut)
+    assert pooled == evaluate(seg, frames, lut, gsd_m=0.04)
+    assert pooled != evaluate(seg, frames[:1], lut, gsd_m=0.04)
 
 
 @pytest.mark.skipif(not SDD.is_dir(), reason="../shared/data/stanford_drone is not beside this checkout")

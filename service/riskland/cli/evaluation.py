@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
+import operator
 
 from riskland.cli.perception import datasets
 from riskland.errors import RisklandError
@@ -65,16 +67,16 @@ def _campus(segmenter, root: str, gsd_m: float) -> dict[str, dict]:  # noqa: ANN
     from tqdm import tqdm
 
     from riskland.training.campus_maps import load_campus_maps, place_of, places_trained_on
-    from riskland.training.evaluate import campus_scores, evaluate
+    from riskland.training.evaluate import campus_scores, count, scores
 
     frames = load_campus_maps(root)
     trained = places_trained_on(segmenter.meta.trained_on)
     by_place: dict[str, list] = {}
     for frame in frames:
         by_place.setdefault(place_of(frame), []).append(frame)
-    rows: dict[str, dict] = {}
-    for place, group in tqdm([*by_place.items(), ("pooled", frames)], desc="campus maps", unit="place", leave=False):
-        rows[place] = dataclasses.asdict(campus_scores(evaluate(segmenter, group, segmenter.lut, gsd_m=gsd_m)))
+    counts = {place: count(segmenter, group, gsd_m=gsd_m) for place, group in tqdm(by_place.items(), desc="campus maps", unit="place", leave=False)}
+    counts["pooled"] = functools.reduce(operator.add, counts.values())  # each frame segmented once
+    rows = {place: dataclasses.asdict(campus_scores(scores(c, segmenter.lut))) for place, c in counts.items()}
     print(f"\nStanford campus, Y-Net's maps, at {gsd_m:g} m per network pixel (targets: IoU ≥ 0.6, terrain safe ≥ 0.8, terrain→high ≤ 0.05, paving→high ≤ 0.10, hazard→safe ≤ 0.05)")
     print(f"{'place':<32}{'high-risk IoU':>14}{'terrain safe':>14}{'terrain→high':>14}{'paving→high':>13}{'hazard→safe':>13}")
     for place, row in rows.items():

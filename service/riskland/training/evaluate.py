@@ -90,14 +90,27 @@ def safe_classes(risk_lut: np.ndarray, high_level: int = 3) -> np.ndarray:
     return risk_lut[: len(Cls)].astype(int) <= min(2, high_level - 1)
 
 
-def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_level: int = 3, gsd_m: float = _EVAL_GSD_M) -> Scores:
-    """Scores over every pair, each seen by the network at `gsd_m` metres per input pixel;
-    `risk_lut` rates the true classes."""
+@dataclass(frozen=True)
+class Counts:
+    """The pixel counts that Scores are made of; counts over two sets of images add up to the
+    counts over both."""
+
+    confusion: np.ndarray  # true class × predicted class
+    flagged: np.ndarray  # true class × (predicted risk below γ_r, at or above)
+    flagged_as: np.ndarray  # true class × predicted class, of the pixels flagged high
+    read_safe: np.ndarray  # true class, predicted risk at most 1
+
+    def __add__(self, other: Counts) -> Counts:
+        return Counts(self.confusion + other.confusion, self.flagged + other.flagged, self.flagged_as + other.flagged_as, self.read_safe + other.read_safe)
+
+
+def count(segmenter, pairs: list[LabelledImage], high_level: int = 3, gsd_m: float = _EVAL_GSD_M) -> Counts:
+    """The counts over every pair, each seen by the network at `gsd_m` metres per input pixel."""
     n = len(Cls)
     confusion = np.zeros((n, n), np.int64)
-    flagged = np.zeros((n, 2), np.int64)  # true class × (predicted risk below γ_r, at or above)
-    flagged_as = np.zeros((n, n), np.int64)  # true class × predicted class, of the pixels flagged high
-    read_safe = np.zeros(n, np.int64)  # true class, predicted risk at most 1
+    flagged = np.zeros((n, 2), np.int64)
+    flagged_as = np.zeros((n, n), np.int64)
+    read_safe = np.zeros(n, np.int64)
     for pair in pairs:
         for rows, cols in _windows(pair, segmenter.meta.input_hw, gsd_m):
             truth = pair.labels[rows, cols]
@@ -109,6 +122,19 @@ def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_l
             flagged += np.bincount(true_ids * 2 + high_here, minlength=n * 2).reshape(n, 2)
             flagged_as += np.bincount(true_ids[high_here] * n + pred_ids[high_here], minlength=n * n).reshape(n, n)
             read_safe += np.bincount(true_ids[risk[keep] <= _SAFE_READ_MAX], minlength=n)
+    return Counts(confusion, flagged, flagged_as, read_safe)
+
+
+def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_level: int = 3, gsd_m: float = _EVAL_GSD_M) -> Scores:
+    """Scores over every pair, each seen by the network at `gsd_m` metres per input pixel;
+    `risk_lut` rates the true classes."""
+    return scores(count(segmenter, pairs, high_level, gsd_m), risk_lut, high_level)
+
+
+def scores(counts: Counts, risk_lut: np.ndarray, high_level: int = 3) -> Scores:
+    """The Scores that `counts` give; `risk_lut` rates the true classes."""
+    n = len(Cls)
+    confusion, flagged, flagged_as, read_safe = counts.confusion, counts.flagged, counts.flagged_as, counts.read_safe
     tp = np.diag(confusion).astype(float)
     union = confusion.sum(0) + confusion.sum(1) - tp
     present = confusion.sum(1) > 0
