@@ -16,7 +16,7 @@ from riskland.errors import RisklandError
 from riskland.perception.classes import Cls
 from riskland.perception.encodings import IGNORE
 from riskland.training.campus_maps import Teaching
-from riskland.training.label_sets import GRASS_OR_SOIL
+from riskland.training.label_sets import BUILDING_TREE_OR_OBSTACLE, GRASS_OR_SOIL
 from riskland.training.losses import set_aware_cross_entropy
 from riskland.training.train import class_weights
 
@@ -55,6 +55,9 @@ def test_it_is_indifferent_between_the_members_and_averages_with_the_plain_pixel
     as_tree = torch.zeros(1, N, 1, 2)
     as_tree[0, int(Cls.TREE)] = 6.0
     assert float(set_aware_cross_entropy(as_tree, target, class_weights())) > 5.0  # a lawn read as tree is a mistake
+    structure = torch.tensor([[[BUILDING_TREE_OR_OBSTACLE, IGNORE]]])
+    assert float(set_aware_cross_entropy(as_tree, structure, class_weights())) < 0.1  # a planter read as tree is not
+    assert float(set_aware_cross_entropy(as_grass, structure, class_weights())) > 4.0  # a roof read as lawn is
     # one plain person pixel (weight 4) and one set pixel (weight 1): a weighted mean of the two
     logits = torch.randn(1, N, 1, 2)
     both = set_aware_cross_entropy(logits, torch.tensor([[[int(Cls.PERSON), GRASS_OR_SOIL]]]), class_weights())
@@ -69,9 +72,11 @@ def test_the_teaching_reads_structure_and_terrain_as_asked() -> None:
     assert np.array_equal(Teaching().apply(ids, labels), labels)
     taught = Teaching(structure="ignore", terrain="grass-or-soil").apply(ids, labels)
     assert taught.tolist() == [[IGNORE, Cls.SIDEWALK, Cls.PAVED, IGNORE, GRASS_OR_SOIL, Cls.TREE]]
+    assert Teaching(structure="high-risk").apply(ids, labels)[0, 3] == BUILDING_TREE_OR_OBSTACLE
     guarded = labels.copy()
-    guarded[0, 4] = IGNORE  # a guard's IGNORE on terrain stays ignored
+    guarded[0, 3:5] = IGNORE  # a guard's IGNORE stays ignored
     assert Teaching(terrain="grass-or-soil").apply(ids, guarded)[0, 4] == IGNORE
+    assert Teaching(structure="high-risk").apply(ids, guarded)[0, 3] == IGNORE
     with pytest.raises(RisklandError, match="campus structure: 'roof'"):
         Teaching(structure="roof")
     with pytest.raises(RisklandError, match="campus terrain: 'grass'"):

@@ -178,8 +178,9 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--stanford", metavar="DIR", help="also train on the Stanford campus frames and Y-Net's maps of them (../shared/data/stanford_drone)")
     train.add_argument("--hold-out-place", action="append", default=[], metavar="PLACE", help="leave a Stanford place out (bookstore, deathCircle, gates, hyang, quad); repeatable")
     train.add_argument(
-        "--campus-structure", choices=("building", "ignore"), default="building",
-        help="what the maps' structure polygons teach: building (default), or nothing, since one polygon draws walls, planters, courtyards and roofs alike",
+        "--campus-structure", choices=("building", "ignore", "high-risk"), default="building",
+        help="what the maps' structure polygons teach: building (default); nothing (ignore), since one polygon draws walls, planters, courtyards and roofs alike; "
+        "or high-risk, any of building, tree and obstacle",
     )
     train.add_argument(
         "--campus-terrain", choices=("soil", "grass-or-soil"), default="soil",

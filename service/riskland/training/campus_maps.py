@@ -12,8 +12,10 @@ teaching the network the wrong thing; each marks pixels IGNORE, and each can be 
   a path is often drawn as the pavement below it, and tree crowns must not be learnt as paving.
 
 Two choices say what training is taught from the maps' coarsest classes (`Teaching`):
-- `structure`: "building", or "ignore", since one polygon draws walls, planters, courtyards and
-  roofs alike, and teaching it as building raises the false alarms on other sources;
+- `structure`: "building"; "ignore", since one polygon draws walls, planters, courtyards and
+  roofs alike, and teaching it as building raises the false alarms on other sources; or
+  "high-risk", a set label (building, tree or obstacle, any) that still teaches a roof is no
+  place to land without teaching that a planter is a building;
 - `terrain`: "soil", or "grass-or-soil", a set label (training/label_sets.py) that lets the
   network keep a green lawn as grass, as the finer sources draw it.
 Evaluation reads the maps with the defaults, so that every model is scored alike.
@@ -36,7 +38,7 @@ from riskland.errors import RisklandError
 from riskland.perception.classes import Cls
 from riskland.perception.encodings import IGNORE, YNET
 from riskland.training.data import LabelledImage
-from riskland.training.label_sets import GRASS_OR_SOIL
+from riskland.training.label_sets import BUILDING_TREE_OR_OBSTACLE, GRASS_OR_SOIL
 
 PLACES = ("bookstore", "deathCircle", "gates", "hyang", "quad")
 SOURCE = "stanford"
@@ -52,7 +54,7 @@ class MapGuards:
     canopy: bool = True
 
 
-STRUCTURE_CHOICES = ("building", "ignore")
+STRUCTURE_CHOICES = ("building", "ignore", "high-risk")
 TERRAIN_CHOICES = ("soil", "grass-or-soil")
 
 
@@ -72,6 +74,8 @@ class Teaching:
         out = labels.copy()
         if self.structure == "ignore":
             out[ids == _STRUCTURE] = IGNORE
+        elif self.structure == "high-risk":
+            out[(ids == _STRUCTURE) & (labels != IGNORE)] = BUILDING_TREE_OR_OBSTACLE
         if self.terrain == "grass-or-soil":
             out[(ids == _TERRAIN) & (labels != IGNORE)] = GRASS_OR_SOIL
         return out
