@@ -154,6 +154,7 @@ def test_the_shared_campus_has_forty_maps_over_five_places() -> None:
         (["--hold-out-place", "hyang"], "--hold-out-place: give --stanford DIR too"),
         (["--stanford", "x", "--hold-out-place", "hyangg"], "--hold-out-place: unknown place 'hyangg'"),
         (["--finetune", "a.pt", "--init", "b.pt"], "--finetune: starts from a whole trained model"),
+        (["--campus-share", "0.2"], "--campus-share: give --stanford DIR too"),
     ],
 )
 def test_train_refuses_bad_campus_options_before_it_trains(tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str], message: str) -> None:

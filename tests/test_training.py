@@ -233,3 +233,21 @@ def test_each_source_is_drawn_alike_however_many_images_it_has() -> None:
     assert np.mean([next(by_image)[1][0, 0] == Cls.GRASS for _ in range(400)]) < 0.07  # 1 in 41
     with pytest.raises(RisklandError, match="balance"):
         next(samples(one, None, spec, seed=5, balance="pool"))
+
+
+def test_a_fixed_source_share_draws_that_source_so_often_and_the_others_alike() -> None:
+    def source(name: str, cls: int) -> list[LabelledImage]:
+        return [LabelledImage(f"{name}/{i}", np.zeros((200, 200, 3), np.uint8), np.full((200, 200), cls, np.uint8), 0.05) for i in range(3)]
+
+    real = source("campus", Cls.GRASS) + source("city", Cls.TREE) + source("farm", Cls.SOIL)
+    spec = SampleSpec(input_hw=(32, 48))
+    drawn = samples(real, None, spec, seed=9, source_shares={"campus": 0.1})
+    corners = np.array([next(drawn)[1][0, 0] for _ in range(600)])
+    assert 0.06 < np.mean(corners == Cls.GRASS) < 0.14
+    assert 0.38 < np.mean(corners == Cls.TREE) < 0.52 and 0.38 < np.mean(corners == Cls.SOIL) < 0.52
+    with pytest.raises(RisklandError, match="no moon images"):
+        next(samples(real, None, spec, seed=9, source_shares={"moon": 0.2}))
+    with pytest.raises(RisklandError, match="add up to 1.2"):
+        next(samples(real, None, spec, seed=9, source_shares={"campus": 0.6, "city": 0.6}))
+    with pytest.raises(RisklandError, match="balance"):
+        next(samples(real, None, spec, seed=9, source_shares={"campus": 0.1}, balance="image"))

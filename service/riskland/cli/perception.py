@@ -137,19 +137,23 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.init and args.finetune:
         raise RisklandError("--finetune: starts from a whole trained model; --init from pretrained weights: give one")
     campus = _campus_places(args)
+    shares: tuple[tuple[str, float], ...] = ()
     if campus:
-        from riskland.training.campus_maps import Teaching, load_campus_maps
+        from riskland.training.campus_maps import SOURCE, Teaching, load_campus_maps
 
         real += load_campus_maps(args.stanford, campus, teaching=Teaching(args.campus_structure, args.campus_terrain))
-    for flag in ("real_share", "paste_share", "woods", "street_trees", "extra_share"):
-        if not 0.0 <= getattr(args, flag) <= 1.0:
+        shares = ((SOURCE, args.campus_share),) if args.campus_share is not None else ()
+    elif args.campus_share is not None:
+        raise RisklandError("--campus-share: give --stanford DIR too")
+    for flag in ("real_share", "paste_share", "woods", "street_trees", "extra_share", "campus_share"):
+        if getattr(args, flag) is not None and not 0.0 <= getattr(args, flag) <= 1.0:
             raise RisklandError(f"--{flag.replace('_', '-')}: must be within 0..1, got {getattr(args, flag)}")
     if args.input_hw and any(v <= 0 or v % 32 for v in args.input_hw):
         raise RisklandError(f"--input-hw: both sides must be positive multiples of 32, got {args.input_hw[0]} {args.input_hw[1]}")
     config = TrainConfig(
         steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads, real_share=args.real_share,
         paste_share=args.paste_share, woods=args.woods, street_trees=args.street_trees, init=args.init or "", finetune=args.finetune or "",
-        extra_share=args.extra_share if extra else 0.0, encoder=args.encoder, balance=args.balance,
+        extra_share=args.extra_share if extra else 0.0, encoder=args.encoder, balance=args.balance, source_shares=shares,
         **({"widths": tuple(args.widths)} if args.widths else {}),
         **({"input_hw": tuple(args.input_hw)} if args.input_hw else {}),
     )
@@ -185,6 +189,10 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--campus-terrain", choices=("soil", "grass-or-soil"), default="soil",
         help="what the maps' terrain (lawn and bare ground) teaches: soil (default), or either of grass and soil, as the network prefers",
+    )
+    train.add_argument(
+        "--campus-share", type=float, metavar="SHARE",
+        help="share of the real samples drawn from the campus maps (default: as often as each other source)",
     )
     train.add_argument("--no-synthetic", action="store_true", help="do not train on the synthetic generator")
     train.add_argument("--widths", type=int, nargs="+", help="channels per U-Net level (default: five levels, 16 32 64 128 128)")

@@ -10,7 +10,7 @@ with a random pose.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -318,6 +318,29 @@ def _by_source(images: list[LabelledImage], balance: str) -> list[list[LabelledI
     return list(groups.values())
 
 
+def _group_odds(groups: list[list[LabelledImage]], shares: Mapping[str, float], balance: str) -> np.ndarray | None:
+    """How often each group is drawn: the sources named in `shares` that share of the draws,
+    the others the rest alike. None without shares, so that the draw stays the uniform one that
+    earlier runs replay."""
+    if not shares:
+        return None
+    if balance != "source":
+        raise RisklandError(f"source shares ({', '.join(shares)}) need balance='source', not {balance!r}")
+    present = {group[0].source for group in groups if group}
+    for source, share in shares.items():
+        if source not in present:
+            raise RisklandError(f"share of {source}: no {source} images to draw (there are {', '.join(sorted(present)) or 'none'})")
+        if not 0.0 < share <= 1.0:
+            raise RisklandError(f"share of {source}: must be within 0..1 and above 0, got {share}")
+    named = sum(shares.values())
+    rest = [group for group in groups if group[0].source not in shares]
+    if named > 1.0 + 1e-9 or (not rest and abs(named - 1.0) > 1e-9):
+        others = f"the other {len(rest)} sources" if rest else "no other source"
+        raise RisklandError(f"source shares add up to {named:g}, leaving {1.0 - named:g} of the real samples to {others}")
+    odds = [shares.get(group[0].source, (1.0 - named) / max(1, len(rest))) for group in groups]
+    return np.asarray(odds) / np.sum(odds)
+
+
 def samples(
     real: list[LabelledImage],
     synthetic: SyntheticViews | None,
@@ -329,6 +352,7 @@ def samples(
     extra: list[LabelledImage] | None = None,
     extra_share: float = 0.0,
     balance: str = "source",
+    source_shares: Mapping[str, float] | None = None,
 ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """An endless, seeded stream of augmented samples, `real_share` of them from real images and
     `paste_share` of them with up to six real `cutouts` pasted in. Of the real samples,
@@ -336,19 +360,24 @@ def samples(
     them cannot crowd out a few labelled pairs. With `balance="source"` each source
     (`LabelledImage.source`) is drawn as often as any other, then an
     image within it; with "image" every image is drawn alike, so a source of hundreds of chips
-    crowds out one of a single crop."""
+    crowds out one of a single crop. `source_shares` fixes the share of the real samples that
+    named sources make (say {"stanford": 0.15}); the other sources share the rest alike."""
     if balance not in BALANCES:
         raise RisklandError(f"balance: expected one of {', '.join(BALANCES)}, got {balance!r}")
     rng = np.random.default_rng(seed)
     if not real and not extra and synthetic is None:
         raise RisklandError("no training data: give real pairs, a dataset, or the synthetic generator")
     real_groups, extra_groups = _by_source(real or [], balance), _by_source(extra or [], balance)
+    real_odds = _group_odds(real_groups, source_shares or {}, balance)
     while True:
         gsd = _gsd_sample(rng, spec)
         if (real or extra) and (synthetic is None or rng.random() < real_share):
             groups = extra_groups if extra and (not real or rng.random() < extra_share) else real_groups
             # A single group draws nothing, so balance="image" replays the streams of earlier runs.
-            group = groups[int(rng.integers(len(groups)))] if len(groups) > 1 else groups[0]
+            if groups is real_groups and real_odds is not None:
+                group = groups[int(rng.choice(len(groups), p=real_odds))]
+            else:
+                group = groups[int(rng.integers(len(groups)))] if len(groups) > 1 else groups[0]
             image, labels = real_sample(group[int(rng.integers(len(group)))], spec, rng, gsd)
         else:
             image, labels = synthetic.sample(rng, gsd)  # type: ignore[union-attr]

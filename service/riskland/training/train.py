@@ -57,6 +57,7 @@ class TrainConfig:
     encoder: str = "scratch"  # or "efficientnet-lite0", started from ImageNet (`training/imagenet.py`)
     extra_share: float = 0.0  # of the real samples, drawn from the `extra` images
     balance: str = "source"  # how real images are drawn: each source alike, or each image alike
+    source_shares: tuple[tuple[str, float], ...] = ()  # (source, share of the real samples) fixed; the rest alike
 
 
 def train(
@@ -112,7 +113,7 @@ def train(
     # The data stream is re-seeded from the step, so a resumed run sees fresh samples.
     synthetic_views = SyntheticViews(spec, seed=config.seed, woods=config.woods, street_trees=config.street_trees) if synthetic else None
     stream = samples(real, synthetic_views, spec, config.seed * 100003 + start, config.real_share, cut_objects(real), config.paste_share,
-        extra, config.extra_share, config.balance)
+        extra, config.extra_share, config.balance, dict(config.source_shares))
     model.train()
     bar = tqdm(range(start, config.steps), desc="training", unit="step", initial=start, total=config.steps, disable=not progress)
     for step in bar:
