@@ -13,7 +13,7 @@ import pytest
 from riskland.errors import RisklandError
 from riskland.perception.classes import Cls, load_risk_table, risk_lut
 from riskland.perception.encodings import IGNORE
-from riskland.training.campus_maps import MapGuards, Teaching, guard, load_campus_maps, place_of, places_trained_on, trained_on_entry
+from riskland.training.campus_maps import STRUCTURE_CHOICES, TERRAIN_CHOICES, MapGuards, Teaching, guard, load_campus_maps, place_of, places_trained_on, trained_on_entry
 from riskland.training.evaluate import campus_scores, count, evaluate, scores
 from riskland.training.label_sets import GRASS_OR_SOIL
 
@@ -163,3 +163,12 @@ def test_train_refuses_bad_campus_options_before_it_trains(tmp_path: Path, capsy
     assert main(["train", "--out", str(tmp_path / "run"), "--steps", "1", *extra]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
+
+
+def test_the_train_commands_campus_choices_are_the_teachings() -> None:
+    """The command lists them itself, so that its parser need not import OpenCV."""
+    from riskland.cli import build_parser
+
+    (commands,) = build_parser()._subparsers._group_actions  # type: ignore[union-attr]
+    choices = {a.dest: tuple(a.choices or ()) for a in commands.choices["train"]._actions}
+    assert choices["campus_structure"] == STRUCTURE_CHOICES and choices["campus_terrain"] == TERRAIN_CHOICES

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from riskland.errors import RisklandError
 from riskland.perception.classes import Cls
 from riskland.training.data import LabelledImage, SampleSpec, SyntheticViews
 from riskland.perception.encodings import IGNORE
@@ -99,9 +100,13 @@ class Counts:
     flagged: np.ndarray  # true class × (predicted risk below γ_r, at or above)
     flagged_as: np.ndarray  # true class × predicted class, of the pixels flagged high
     read_safe: np.ndarray  # true class, predicted risk at most 1
+    high_level: int  # γ_r: the risk from which a pixel counts as flagged high
 
     def __add__(self, other: Counts) -> Counts:
-        return Counts(self.confusion + other.confusion, self.flagged + other.flagged, self.flagged_as + other.flagged_as, self.read_safe + other.read_safe)
+        if other.high_level != self.high_level:
+            raise RisklandError(f"counts flagged at risk {self.high_level} and {other.high_level} do not add up")
+        return Counts(self.confusion + other.confusion, self.flagged + other.flagged, self.flagged_as + other.flagged_as,
+            self.read_safe + other.read_safe, self.high_level)
 
 
 def count(segmenter, pairs: list[LabelledImage], high_level: int = 3, gsd_m: float = _EVAL_GSD_M) -> Counts:
@@ -122,18 +127,19 @@ def count(segmenter, pairs: list[LabelledImage], high_level: int = 3, gsd_m: flo
             flagged += np.bincount(true_ids * 2 + high_here, minlength=n * 2).reshape(n, 2)
             flagged_as += np.bincount(true_ids[high_here] * n + pred_ids[high_here], minlength=n * n).reshape(n, n)
             read_safe += np.bincount(true_ids[risk[keep] <= _SAFE_READ_MAX], minlength=n)
-    return Counts(confusion, flagged, flagged_as, read_safe)
+    return Counts(confusion, flagged, flagged_as, read_safe, high_level)
 
 
 def evaluate(segmenter, pairs: list[LabelledImage], risk_lut: np.ndarray, high_level: int = 3, gsd_m: float = _EVAL_GSD_M) -> Scores:
     """Scores over every pair, each seen by the network at `gsd_m` metres per input pixel;
     `risk_lut` rates the true classes."""
-    return scores(count(segmenter, pairs, high_level, gsd_m), risk_lut, high_level)
+    return scores(count(segmenter, pairs, high_level, gsd_m), risk_lut)
 
 
-def scores(counts: Counts, risk_lut: np.ndarray, high_level: int = 3) -> Scores:
-    """The Scores that `counts` give; `risk_lut` rates the true classes."""
-    n = len(Cls)
+def scores(counts: Counts, risk_lut: np.ndarray) -> Scores:
+    """The Scores that `counts` give, high from the level they were flagged at; `risk_lut` rates
+    the true classes."""
+    n, high_level = len(Cls), counts.high_level
     confusion, flagged, flagged_as, read_safe = counts.confusion, counts.flagged, counts.flagged_as, counts.read_safe
     tp = np.diag(confusion).astype(float)
     union = confusion.sum(0) + confusion.sum(1) - tp
