@@ -13,7 +13,7 @@ import pytest
 from riskland.errors import RisklandError
 from riskland.perception.classes import Cls, load_risk_table, risk_lut
 from riskland.perception.encodings import IGNORE
-from riskland.training.campus_maps import STRUCTURE_CHOICES, TERRAIN_CHOICES, MapGuards, Teaching, guard, load_campus_maps, place_of, places_trained_on, trained_on_entry
+from riskland.training.campus_maps import STRUCTURE_CHOICES, TERRAIN_CHOICES, TREE_CHOICES, MapGuards, Teaching, guard, load_campus_maps, place_of, places_trained_on, trained_on_entry
 from riskland.training.evaluate import campus_scores, count, evaluate, scores
 from riskland.training.label_sets import GRASS_OR_SOIL
 
@@ -51,6 +51,18 @@ def test_training_can_read_the_terrain_as_grass_or_soil_and_evaluation_reads_it_
     (scored,) = load_campus_maps(root, places=("hyang",), guards=NO_GUARDS)
     assert (taught.labels[:, :30] == GRASS_OR_SOIL).all() and (scored.labels[:, :30] == Cls.SOIL).all()
     assert np.array_equal(taught.labels[:, 30:], scored.labels[:, 30:])  # the trees as before
+
+
+def test_training_can_teach_the_trees_only_where_they_look_like_foliage(tmp_path: Path) -> None:
+    root = _campus(tmp_path, ("hyang_video3",))
+    frame = cv2.imread(str(root / "frames" / "hyang_video3.jpg"))
+    frame[:20] = (40, 160, 40)  # the top half green (BGR): crowns; the grey below is a bed's bare soil
+    cv2.imwrite(str(root / "frames" / "hyang_video3.jpg"), frame)
+    (taught,) = load_campus_maps(root, guards=NO_GUARDS, teaching=Teaching(tree="foliage"))
+    (scored,) = load_campus_maps(root, guards=NO_GUARDS)
+    assert (taught.labels[:16, 30:] == Cls.TREE).all() and (taught.labels[24:, 30:] == IGNORE).all()  # JPEG blurs the rows between
+    assert (scored.labels[:, 30:] == Cls.TREE).all()  # evaluation reads every tree
+    assert np.array_equal(taught.labels[:, :30], scored.labels[:, :30])  # the terrain as before
 
 
 def test_a_held_out_place_is_left_out_whole(tmp_path: Path) -> None:
@@ -172,3 +184,4 @@ def test_the_train_commands_campus_choices_are_the_teachings() -> None:
     (commands,) = build_parser()._subparsers._group_actions  # type: ignore[union-attr]
     choices = {a.dest: tuple(a.choices or ()) for a in commands.choices["train"]._actions}
     assert choices["campus_structure"] == STRUCTURE_CHOICES and choices["campus_terrain"] == TERRAIN_CHOICES
+    assert choices["campus_tree"] == TREE_CHOICES

@@ -66,18 +66,23 @@ def test_it_is_indifferent_between_the_members_and_averages_with_the_plain_pixel
     assert float(both) == pytest.approx(float((4 * person + in_set) / 5), rel=1e-5)
 
 
-def test_the_teaching_reads_structure_and_terrain_as_asked() -> None:
-    ids = np.array([[0, 1, 2, 3, 4, 5]], np.uint8)  # Y-Net: unlabelled, pavement, road, structure, terrain, tree
-    labels = np.array([[IGNORE, Cls.SIDEWALK, Cls.PAVED, Cls.BUILDING, Cls.SOIL, Cls.TREE]], np.uint8)
-    assert np.array_equal(Teaching().apply(ids, labels), labels)
-    taught = Teaching(structure="ignore", terrain="grass-or-soil").apply(ids, labels)
-    assert taught.tolist() == [[IGNORE, Cls.SIDEWALK, Cls.PAVED, IGNORE, GRASS_OR_SOIL, Cls.TREE]]
-    assert Teaching(structure="high-risk").apply(ids, labels)[0, 3] == BUILDING_TREE_OR_OBSTACLE
+def test_the_teaching_reads_structure_terrain_and_trees_as_asked() -> None:
+    ids = np.array([[0, 1, 2, 3, 4, 5, 5]], np.uint8)  # Y-Net: unlabelled, pavement, road, structure, terrain, tree, tree
+    labels = np.array([[IGNORE, Cls.SIDEWALK, Cls.PAVED, Cls.BUILDING, Cls.SOIL, Cls.TREE, Cls.TREE]], np.uint8)
+    image = np.full((1, 7, 3), 110, np.uint8)
+    image[0, 6] = (40, 160, 40)  # the last tree pixel green (BGR), the one before it a bed's grey soil
+    assert np.array_equal(Teaching().apply(image, ids, labels), labels)
+    taught = Teaching(structure="ignore", terrain="grass-or-soil").apply(image, ids, labels)
+    assert taught.tolist() == [[IGNORE, Cls.SIDEWALK, Cls.PAVED, IGNORE, GRASS_OR_SOIL, Cls.TREE, Cls.TREE]]
+    assert Teaching(structure="high-risk").apply(image, ids, labels)[0, 3] == BUILDING_TREE_OR_OBSTACLE
+    assert Teaching(tree="foliage").apply(image, ids, labels)[0, 5:].tolist() == [IGNORE, Cls.TREE]
     guarded = labels.copy()
     guarded[0, 3:5] = IGNORE  # a guard's IGNORE stays ignored
-    assert Teaching(terrain="grass-or-soil").apply(ids, guarded)[0, 4] == IGNORE
-    assert Teaching(structure="high-risk").apply(ids, guarded)[0, 3] == IGNORE
+    assert Teaching(terrain="grass-or-soil").apply(image, ids, guarded)[0, 4] == IGNORE
+    assert Teaching(structure="high-risk").apply(image, ids, guarded)[0, 3] == IGNORE
     with pytest.raises(RisklandError, match="campus structure: 'roof'"):
         Teaching(structure="roof")
     with pytest.raises(RisklandError, match="campus terrain: 'grass'"):
         Teaching(terrain="grass")
+    with pytest.raises(RisklandError, match="campus tree: 'green'"):
+        Teaching(tree="green")

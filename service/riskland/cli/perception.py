@@ -141,7 +141,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if campus:
         from riskland.training.campus_maps import SOURCE, Teaching, load_campus_maps
 
-        real += load_campus_maps(args.stanford, campus, teaching=Teaching(args.campus_structure, args.campus_terrain))
+        real += load_campus_maps(args.stanford, campus, teaching=Teaching(args.campus_structure, args.campus_terrain, args.campus_tree))
         shares = ((SOURCE, args.campus_share),) if args.campus_share is not None else ()
     elif args.campus_share is not None:
         raise RisklandError("--campus-share: give --stanford DIR too")
@@ -189,6 +189,11 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--campus-terrain", choices=("soil", "grass-or-soil"), default="soil",
         help="what the maps' terrain (lawn and bare ground) teaches: soil (default), or either of grass and soil, as the network prefers",
+    )
+    train.add_argument(
+        "--campus-tree", choices=("all", "foliage"), default="all",
+        help="where the maps' trees (trees and shrub beds) teach tree: everywhere (default), or only where a pixel looks like foliage, "
+        "so that a shrub bed's bare soil is not learnt as tree",
     )
     train.add_argument(
         "--campus-share", type=float, metavar="SHARE",

@@ -17,7 +17,10 @@ Two choices say what training is taught from the maps' coarsest classes (`Teachi
   "high-risk", a set label (building, tree or obstacle, any) that still teaches a roof is no
   place to land without teaching that a planter is a building;
 - `terrain`: "soil", or "grass-or-soil", a set label (training/label_sets.py) that lets the
-  network keep a green lawn as grass, as the finer sources draw it.
+  network keep a green lawn as grass, as the finer sources draw it;
+- `tree`: "all", or "foliage": the maps' trees are taught only where a pixel looks like foliage
+  (the canopy guard's test), since Y-Net's *tree* draws shrub beds and planters with their bare
+  soil and mulch, and taught as tree, bare soil anywhere reads as tree.
 Evaluation reads the maps with the defaults, so that every model is scored alike.
 
 Several videos of one place overlap almost entirely, so a place (bookstore, deathCircle, gates,
@@ -43,7 +46,7 @@ from riskland.training.label_sets import BUILDING_TREE_OR_OBSTACLE, GRASS_OR_SOI
 PLACES = ("bookstore", "deathCircle", "gates", "hyang", "quad")
 SOURCE = "stanford"
 _FRAME = re.compile(r"(?P<place>[A-Za-z]+)_video(?P<video>\d+)$")
-_STRUCTURE, _TERRAIN = 3, 4  # Y-Net's ids
+_STRUCTURE, _TERRAIN, _TREE = 3, 4, 5  # Y-Net's ids
 _EXG_MIN = 20  # excess green 2G − R − B above which a pixel looks like foliage (8-bit BGR)
 
 
@@ -56,22 +59,28 @@ class MapGuards:
 
 STRUCTURE_CHOICES = ("building", "ignore", "high-risk")
 TERRAIN_CHOICES = ("soil", "grass-or-soil")
+TREE_CHOICES = ("all", "foliage")
 
 
 @dataclass(frozen=True)
 class Teaching:
     structure: str = "building"
     terrain: str = "soil"
+    tree: str = "all"
 
     def __post_init__(self) -> None:
         if self.structure not in STRUCTURE_CHOICES:
             raise RisklandError(f"campus structure: {self.structure!r} is not one of {', '.join(STRUCTURE_CHOICES)}")
         if self.terrain not in TERRAIN_CHOICES:
             raise RisklandError(f"campus terrain: {self.terrain!r} is not one of {', '.join(TERRAIN_CHOICES)}")
+        if self.tree not in TREE_CHOICES:
+            raise RisklandError(f"campus tree: {self.tree!r} is not one of {', '.join(TREE_CHOICES)}")
 
-    def apply(self, ids: np.ndarray, labels: np.ndarray) -> np.ndarray:
-        """`labels` (riskland ids of the Y-Net map `ids`) as this teaching reads them."""
+    def apply(self, image: np.ndarray, ids: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        """`labels` (riskland ids of the Y-Net map `ids` of `image`) as this teaching reads them."""
         out = labels.copy()
+        if self.tree == "foliage":
+            out[(ids == _TREE) & ~_foliage(image)] = IGNORE
         if self.structure == "ignore":
             out[ids == _STRUCTURE] = IGNORE
         elif self.structure == "high-risk":
@@ -112,6 +121,12 @@ def _scales(root: Path) -> dict[str, float]:
         raise RisklandError(f"{path}: cannot read the scales ({err})") from None
 
 
+def _foliage(image: np.ndarray) -> np.ndarray:
+    """Where an 8-bit BGR image looks like foliage: excess green above _EXG_MIN."""
+    b, g, r = (image[..., i].astype(np.int16) for i in range(3))
+    return 2 * g - r - b > _EXG_MIN
+
+
 def guard(image: np.ndarray, labels: np.ndarray, agents: np.ndarray, metres_per_pixel: float, guards: MapGuards) -> np.ndarray:
     """The labels with what the map cannot vouch for set to IGNORE (see the module's docstring)."""
     out = labels.copy()
@@ -121,9 +136,7 @@ def guard(image: np.ndarray, labels: np.ndarray, agents: np.ndarray, metres_per_
         edges = cv2.dilate(labels, kernel) != cv2.erode(labels, kernel)
         out[edges] = IGNORE
     if guards.canopy:
-        b, g, r = (image[..., i].astype(np.int16) for i in range(3))
-        foliage = 2 * g - r - b > _EXG_MIN
-        out[foliage & np.isin(labels, [int(Cls.SIDEWALK), int(Cls.PAVED)])] = IGNORE
+        out[_foliage(image) & np.isin(labels, [int(Cls.SIDEWALK), int(Cls.PAVED)])] = IGNORE
     h, w = labels.shape
     for x0, y0, x1, y1 in agents if guards.agents_px is not None else ():
         m = guards.agents_px
@@ -158,6 +171,6 @@ def load_campus_maps(
             raise RisklandError(f"{root / 'estimated_scales.yaml'}: no scale for {key}")
         annotations = root / "annotations" / f"{map_path.stem}.txt"
         boxes = AgentTracks.read_sdd(annotations).at(0.0).boxes if annotations.is_file() else np.zeros((0, 4))
-        labels = teaching.apply(ids, guard(image, YNET.to_internal(ids), boxes, scales[key], guards))
+        labels = teaching.apply(image, ids, guard(image, YNET.to_internal(ids), boxes, scales[key], guards))
         out.append(LabelledImage(f"{SOURCE}/{map_path.stem}", image, labels, scales[key]))
     return out
