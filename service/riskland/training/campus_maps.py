@@ -69,12 +69,9 @@ class Teaching:
     tree: str = "all"
 
     def __post_init__(self) -> None:
-        if self.structure not in STRUCTURE_CHOICES:
-            raise RisklandError(f"campus structure: {self.structure!r} is not one of {', '.join(STRUCTURE_CHOICES)}")
-        if self.terrain not in TERRAIN_CHOICES:
-            raise RisklandError(f"campus terrain: {self.terrain!r} is not one of {', '.join(TERRAIN_CHOICES)}")
-        if self.tree not in TREE_CHOICES:
-            raise RisklandError(f"campus tree: {self.tree!r} is not one of {', '.join(TREE_CHOICES)}")
+        for name, choices in (("structure", STRUCTURE_CHOICES), ("terrain", TERRAIN_CHOICES), ("tree", TREE_CHOICES)):
+            if getattr(self, name) not in choices:
+                raise RisklandError(f"campus {name}: {getattr(self, name)!r} is not one of {', '.join(choices)}")
 
     def apply(self, image: np.ndarray, ids: np.ndarray, labels: np.ndarray) -> np.ndarray:
         """`labels` (riskland ids of the Y-Net map `ids` of `image`) as this teaching reads them."""
