@@ -40,7 +40,8 @@ def test_climbing_widens_the_view_until_a_spot_outside_it_is_found() -> None:
     config = Config(lander=LanderConfig(no_spot_policy="climb", search_timeout_s=3.0, climb_step_m=8.0, ceiling_m=40.0))
     vehicle = PointMass(BEST_SPOT[0] - 20.0, BEST_SPOT[1], 8.0)
     decisions = fly(config, vehicle, FIELD, GRID)
-    assert [d.event for d in decisions].count(Event.SEARCH_TIMEOUT) >= 1
+    # Either way of giving up on the view applies the policy: T, or no safe spot for no_safe_spot_s.
+    assert any(d.event in (Event.SEARCH_TIMEOUT, Event.NO_SAFE_SPOT) for d in decisions)
     assert max(d.target_altitude_m or 0 for d in decisions) > 8.0
     assert decisions[-1].state is State.LANDED
     assert _touchdown_error_m(vehicle) < 0.5

@@ -117,6 +117,9 @@ TERMINAL = frozenset(s for s, out in TRANSITIONS.items() if not out)
 
 MODE_COMMAND = {"land": Command.LAND, "hold": Command.HOLD}
 
+CLIMB_ARRIVED_M = 1.0
+"""A climb counts as arrived within this of its altitude target."""
+
 
 def mermaid_diagram() -> str:
     """The transition table as a Mermaid state diagram (docs/method.md shows this)."""
@@ -223,6 +226,14 @@ class Lander:
         if lc.no_safe_spot_s > 0 and not self._accept_best and inp.t - self._t_safe_seen > lc.no_safe_spot_s:
             events.add(Event.NO_SAFE_SPOT)
         return events
+
+    def _climbing(self) -> bool:
+        """A climb of the 'climb' policy is still on its way up. The no-spot wait starts over
+        until it arrives: the view from below the new height is not the view the climb is for,
+        and a wait shorter than the climb would otherwise stack climb on climb to the ceiling."""
+        tel = self._telemetry
+        climbs = self.config.lander.no_spot_policy == "climb"
+        return climbs and tel is not None and self.descent.target_m - tel.altitude_m > CLIMB_ARRIVED_M
 
     def _consistent(self, frame: FrameAssessment, tel: Telemetry) -> bool:
         """The pipeline's verdict; once committed, only whether the vehicle is over the spot."""
@@ -355,7 +366,7 @@ class Lander:
                 if assessment.accepted:
                     new_frame = self._assessment = assessment
                     self._t_frame = inp.t
-                    if assessment.safe:
+                    if assessment.safe or self._climbing():
                         self._t_safe_seen = inp.t
                 else:
                     rejected.append(f"frame: {assessment.reason}")
