@@ -80,7 +80,11 @@ def test_when_the_spot_is_lost_low_down_the_descent_stops_where_the_vehicle_is()
     col, row = np.rint(GRID.to_cell(np.array(BEST_SPOT))).astype(int)
     cv2.circle(occupied, (int(col), int(row)), int(1.0 / GRID.resolution_m), 4, -1)
     vehicle = Traced(0.0, 0.0, 20.0)
-    decisions = fly(Config(), vehicle, lambda v: occupied if v.altitude_m < 6.0 else FIELD, GRID, t_max_s=40.0)
+    # τ 1.5 m: the new spot beside the person then lies outside τ, so the search lasts long
+    # enough to show whether the vehicle sinks meanwhile (within the default τ it is
+    # consistent again at once, and the test would prove little).
+    config = replace(Config(), stabilizer=replace(Config().stabilizer, tau_m=1.5))
+    decisions = fly(config, vehicle, lambda v: occupied if v.altitude_m < 6.0 else FIELD, GRID, t_max_s=40.0)
     lost = next(i for i, d in enumerate(decisions) if d.event is Event.SPOT_LOST)
     at_loss = vehicle.altitudes[lost]
     assert 4.0 < at_loss < 6.0

@@ -132,7 +132,10 @@ class StabilizerConfig:
     )
     consistency_steps: int = param(10, "M: steps with ‖p̄ − c‖ < τ needed before descending.", lo=1, hi=1000)
     tau_m: float = param(
-        1.5, "τ: radius on the ground within which p̄ counts as below the vehicle; the horizontal control closes the rest during the descent.", lo=0.0, lo_open=True
+        2.5,
+        "τ: radius on the ground within which p̄ counts as below the vehicle; the horizontal control closes the rest during the descent. "
+        "Over the Stanford campus, 2.5 against 1.5 cut the mean landing time by 1.4 s at the same success, judged by the maps (docs/trials.md).",
+        lo=0.0, lo_open=True,
     )
 
 
@@ -189,7 +192,7 @@ class LanderConfig:
     )
     search_timeout_s: float = param(20.0, "T: how long to look for a consistent safe spot before the policy applies.", lo=0.0, lo_open=True)
     no_safe_spot_s: float = param(
-        3.0,
+        1.0,
         "Apply the no-spot policy before T once the view has offered no safe spot at all (the best, p̄ kept out of view included, above risk.safe_max) "
         "for this long: waiting shows nothing new over ground that is all paving or roofs. 0 waits out T, as the paper does.",
         lo=0.0,
