@@ -51,6 +51,15 @@ def test_mappings_keep_the_risks_that_matter() -> None:
                 assert risk[Cls(target)] == 0, (encoding.name, name)
 
 
+def test_the_semantic_drone_shrubs_and_hedges_are_no_landing_spot() -> None:
+    """Its "vegetation" draws bushes, hedges and planted beds beside its "grass"; taught as grass,
+    it taught the network that a hedge is the place to land (the gates touchdowns)."""
+    risk = load_risk_table()
+    mapped = dict(ENCODINGS["sdd"].classes)
+    assert risk[Cls(mapped["vegetation"])] >= 3
+    assert risk[Cls(mapped["grass"])] == 0
+
+
 @pytest.mark.parametrize("encoding", ["aeroscapes", "loveda"])
 def test_a_catch_all_class_that_holds_open_ground_is_ignored_not_feared(encoding: str) -> None:
     """AeroScapes' background is mostly sidewalks and plazas, LoveDA's mostly dirt tracks and

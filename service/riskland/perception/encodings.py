@@ -6,6 +6,8 @@ classes that differ in risk maps to IGNORE, so training neither teaches that tre
 that lawns are dangerous: UDD's, AeroScapes' and DroneDeploy's "vegetation" (trees and grass
 alike) is such a class. One that mixes two safe classes takes the riskier of them, since risk may
 be overstated but never understated: DroneDeploy's "ground" (roads, drives, bare earth) is paved.
+The Semantic Drone Dataset's "vegetation" is its shrubs, hedges and planted beds (its lawns are
+"grass"), so it is tree, as Y-Net's maps draw shrub beds: a bush is no landing surface.
 Every mapping is total: an id or colour the dataset does not define maps to IGNORE too.
 """
 
@@ -64,7 +66,7 @@ SEMANTIC_DRONE = IndexEncoding(
     (
         ("unlabeled", IGNORE), ("paved-area", _C.SIDEWALK), ("dirt", _C.SOIL), ("grass", _C.GRASS),
         ("gravel", _C.SOIL), ("water", _C.WATER), ("rocks", _C.OBSTACLE), ("pool", _C.WATER),
-        ("vegetation", _C.GRASS), ("roof", _C.BUILDING), ("wall", _C.BUILDING), ("window", _C.BUILDING),
+        ("vegetation", _C.TREE), ("roof", _C.BUILDING), ("wall", _C.BUILDING), ("window", _C.BUILDING),
         ("door", _C.BUILDING), ("fence", _C.OBSTACLE), ("fence-pole", _C.OBSTACLE), ("person", _C.PERSON),
         ("dog", _C.PERSON), ("car", _C.VEHICLE), ("bicycle", _C.BIKE), ("tree", _C.TREE),
         ("bald-tree", _C.TREE), ("ar-marker", _C.OBSTACLE), ("obstacle", _C.OBSTACLE), ("conflicting", IGNORE),
