@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from riskland.errors import ConfigError
-from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
+from riskland.perception.classes import NO_GROUND, Cls, class_name, load_risk_table, risk_lut
 from riskland.risk.memory import UNKNOWN
 
 
@@ -36,3 +36,8 @@ def test_a_bad_table_names_the_class(tmp_path: Path, text: str, message: str) ->
     (tmp_path / "t.toml").write_text(text)
     with pytest.raises(ConfigError, match=message):
         load_risk_table(tmp_path / "t.toml")
+
+
+def test_class_names_are_the_risk_tables_and_off_the_map_is_no_ground() -> None:
+    assert [class_name(int(c)) for c in (Cls.TREE, Cls.PERSON, Cls.BUILDING)] == ["tree", "person", "building"]
+    assert class_name(NO_GROUND) == "no ground" and class_name(200) == "id 200"

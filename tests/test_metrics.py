@@ -44,6 +44,16 @@ def test_a_hazard_at_1_5_m_is_a_w2_warning() -> None:
     assert m.success and m.w2 and not m.w1 and m.proximity_m == pytest.approx(1.5)
 
 
+def test_the_labels_name_the_nearest_hazard_and_no_labels_name_none() -> None:
+    risk = with_hazards((0.3, 0.0))  # a person 0.3 m away, a building 1.2 m away
+    risk[50, 50 - 12] = 4
+    classes = np.full((SIZE, SIZE), 3, np.uint8)
+    classes[50, 53], classes[50, 38] = 9, 6
+    assert touchdown_metrics(high_risk(risk, 3), GSD, classes=classes).nearest_class == 9
+    assert metrics(risk).nearest_class is None
+    assert touchdown_metrics(np.zeros((SIZE, SIZE), bool), GSD, classes=classes).nearest_class is None
+
+
 def test_below_gamma_r_is_not_high_risk() -> None:
     m = metrics(with_hazards((0.0, 0.0), level=2))
     assert m.success and m.proximity_capped and not (m.w1 or m.w2) and m.risk_pct == 0.0

@@ -16,7 +16,7 @@ import pytest
 
 from riskland.config import Config
 from riskland.errors import RisklandError
-from riskland.evaluation.report import wilson_interval
+from riskland.evaluation.report import summarize, table_markdown, wilson_interval
 from riskland.evaluation.trials import altitude_range, draw_starts, open_trial_scene, parse_configs, plan, run_study
 from riskland.geometry import CameraModel
 
@@ -107,6 +107,23 @@ def test_starts_keep_the_whole_view_inside_the_scene() -> None:
         assert np.abs(corners).max() <= half + 1e-6, (north, east, altitude, math.degrees(yaw))
 
 
+def test_the_table_counts_the_failed_landings_by_what_the_labels_put_under_them() -> None:
+    """A landing that failed on a tree counts under tree; a safe one and one that never landed
+    count nowhere, however near their hazards were."""
+    base = {"scene": "s", "config": "DC", "risk_pct": 0.0, "proximity_m": 1.0, "w1": False, "w2": False, "iou": None, "time_s": 10.0, "search_s": 1.0, "descend_s": 5.0, "search_timeouts": 0, "wall_s": 1.0}
+    rows = [
+        {**base, "landed": True, "success": False, "nearest_hazard": "tree"},
+        {**base, "landed": True, "success": False, "nearest_hazard": "tree"},
+        {**base, "landed": True, "success": False, "nearest_hazard": "person"},
+        {**base, "landed": True, "success": True, "nearest_hazard": "building"},
+        {**base, "landed": False, "success": False, "nearest_hazard": None, "time_s": None},
+    ]
+    summary = summarize(rows)
+    assert summary["s"]["DC"]["failed_on"] == {"tree": 2, "person": 1}
+    table = table_markdown(summary, {"s": "labels"})
+    assert table.splitlines()[2].endswith("| Failed on |") and table.splitlines()[4].endswith("| tree 2, person 1 |")
+
+
 def test_the_wilson_interval_is_the_textbook_one() -> None:
     assert wilson_interval(9, 10) == (59.6, 98.2)
     assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 100.0
@@ -155,7 +172,7 @@ def test_the_labels_call_a_touchdown_on_a_mapped_tree_a_failure_and_one_on_open_
     judge = _Judge(Config(), "labels")
     camera = SceneCamera(scene, judge.camera)
     on_tree = judge.touchdown(camera, _deep_inside(scene, [Cls.TREE]), 0.0, 0.0)
-    assert not on_tree.success and on_tree.risk_pct > 90
+    assert not on_tree.success and on_tree.risk_pct > 90 and on_tree.nearest_class == Cls.TREE
     on_lawn = judge.touchdown(camera, _deep_inside(scene, [Cls.SOIL]), 0.0, 0.0)
     assert on_lawn.success and on_lawn.proximity_m > 1.0
 

@@ -7,7 +7,9 @@ At a touchdown, C_M hangs 30 m above the touchdown point, so the point is C_M's 
 - Risk %: the high-risk share of the 2 m-diameter circle around it;
 - Proximity: the distance to the nearest high-risk pixel, capped at the largest distance the
   view can show in every direction (and flagged) when there is none in view;
-- W1 and W2: the nearest hazard within 1 m, or between 1 and 2 m.
+- W1 and W2: the nearest hazard within 1 m, or between 1 and 2 m;
+- what the nearest hazard is, where the judge has class labels (the maps): a failed landing's
+  cause, a tree or a person, is what tells perception's misses from the policy's.
 Ground outside the scene (UNKNOWN) counts as high risk: nobody knows it is safe.
 During the descent below 30 m, IoU compares the high-risk pixels of the vehicle's own view with
 C_M's over the ground the vehicle sees, in C_M's image.
@@ -36,6 +38,7 @@ class TouchdownMetrics:
     proximity_capped: bool  # no high-risk pixel in view: proximity is the view's reach
     w1: bool
     w2: bool
+    nearest_class: int | None = None  # the class id of the nearest hazard; None: no labels, or none in view
 
 
 def high_risk(risk: np.ndarray, high_level: int) -> np.ndarray:
@@ -43,16 +46,21 @@ def high_risk(risk: np.ndarray, high_level: int) -> np.ndarray:
     return risk >= high_level
 
 
-def touchdown_metrics(high: np.ndarray, gsd_m: float, point_px: tuple[float, float] | None = None) -> TouchdownMetrics:
+def touchdown_metrics(high: np.ndarray, gsd_m: float, point_px: tuple[float, float] | None = None, classes: np.ndarray | None = None) -> TouchdownMetrics:
     """The metrics of a touchdown at `point_px` (C_M's centre by default) of a high-risk mask
-    whose pixels are `gsd_m` wide on the ground."""
+    whose pixels are `gsd_m` wide on the ground; `classes`, the labels the mask was drawn from,
+    name the nearest hazard."""
     h, w = high.shape
     cx, cy = point_px if point_px is not None else ((w - 1) / 2, (h - 1) / 2)
     rows, cols = np.nonzero(high)
     reach_m = min(cx + 0.5, w - 0.5 - cx, cy + 0.5, h - 0.5 - cy) * gsd_m
+    nearest_class = None
     if len(rows):
         distance_m = np.hypot(cols - cx, rows - cy) * gsd_m
-        proximity, capped = float(distance_m.min()), False
+        i = int(np.argmin(distance_m))
+        proximity, capped = float(distance_m[i]), False
+        if classes is not None:
+            nearest_class = int(classes[rows[i], cols[i]])
     else:
         distance_m, proximity, capped = np.zeros(0), reach_m, True
     ys, xs = np.mgrid[0:h, 0:w]
@@ -65,6 +73,7 @@ def touchdown_metrics(high: np.ndarray, gsd_m: float, point_px: tuple[float, flo
         proximity_capped=capped,
         w1=proximity < W1_M,
         w2=W1_M <= proximity < W2_M,
+        nearest_class=nearest_class,
     )
 
 

@@ -1,6 +1,7 @@
 """What `riskland trials` writes: `results.csv` (a row per trial), `summary.json` (means per
 scene and configuration, with a Wilson 95% interval for Success), `table.md` (the paper's
-Table 1 layout, best in bold) and `report.html` (one page that works offline)."""
+Table 1 layout, best in bold, and what the labels put under each failed landing) and
+`report.html` (one page that works offline)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import html
 import io
 import json
 import math
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -57,6 +59,7 @@ def summarize(rows: list[dict]) -> dict[str, dict[str, dict[str, object]]]:
             group: list[dict] = data.pop("rows")  # type: ignore[assignment]
             n, wins = len(group), sum(bool(r["success"]) for r in group)
             landed = [r for r in group if r["landed"]]
+            causes = Counter(r["nearest_hazard"] for r in landed if not r["success"] and r.get("nearest_hazard"))
             configs[config] = {
                 "trials": n,
                 "landed": len(landed),
@@ -73,6 +76,7 @@ def summarize(rows: list[dict]) -> dict[str, dict[str, dict[str, object]]]:
                 "descend_s": _mean([r["descend_s"] for r in landed]),
                 "search_timeout_pct": _mean([100.0 * (r["search_timeouts"] > 0) for r in group]),
                 "no_safe_spot_pct": _mean([100.0 * (r.get("no_safe_spot", 0) > 0) for r in group]),
+                "failed_on": dict(causes.most_common()),  # failed landings by their nearest hazard (the labels' class)
                 "wall_s": round(sum(r["wall_s"] for r in group), 1),
             }
     return out
@@ -82,7 +86,7 @@ def table_markdown(summary: dict[str, dict[str, dict[str, object]]], judged_by: 
     """Table 1's layout; `judged_by` names each scene's truth."""
     truths = sorted(set(judged_by.values()))
     header = f"Judged by: {truths[0]}." if len(truths) == 1 else "Judged by: " + "; ".join(f"{s}: {t}" for s, t in judged_by.items()) + "."
-    lines = [header, "", "| scene | config | " + " | ".join(c[1] for c in COLUMNS) + " |", "|---|---|" + "---|" * len(COLUMNS)]
+    lines = [header, "", "| scene | config | " + " | ".join(c[1] for c in COLUMNS) + " | Failed on |", "|---|---|" + "---|" * (len(COLUMNS) + 1)]
     for scene, configs in summary.items():
         best = {}
         for key, _, higher, _ in COLUMNS:
@@ -94,7 +98,8 @@ def table_markdown(summary: dict[str, dict[str, dict[str, object]]], judged_by: 
                 value = values[key]
                 text = "—" if value is None else fmt.format(value)
                 cells.append(f"**{text}**" if value is not None and value == best[key] and len(configs) > 1 else text)
-            lines.append(f"| {scene} | {config} | " + " | ".join(cells) + " |")
+            causes = ", ".join(f"{name} {n}" for name, n in values.get("failed_on", {}).items()) or "—"  # type: ignore[union-attr]
+            lines.append(f"| {scene} | {config} | " + " | ".join(cells) + f" | {causes} |")
     return "\n".join(lines) + "\n"
 
 

@@ -40,7 +40,7 @@ from riskland.evaluation import TRUTHS, truth_for
 from riskland.evaluation.examples import ExampleLanding, example_landing
 from riskland.evaluation.metrics import METRIC_ALTITUDE_M, TouchdownMetrics, high_risk, high_risk_iou, metric_pose, touchdown_metrics, view_in_metric_camera
 from riskland.geometry import CameraModel, Pose
-from riskland.perception.classes import NO_GROUND, Cls, load_risk_table, risk_lut
+from riskland.perception.classes import NO_GROUND, Cls, class_name, load_risk_table, risk_lut
 from riskland.emulation.segmenters import open_segmenter
 
 CONFIGS = {"SU": (False, False), "SC": (False, True), "DU": (True, False), "DC": (True, True)}
@@ -144,22 +144,22 @@ class _Judge:
             self._scenes[key] = scene if dynamic else scene.static()
         return self._scenes[key]
 
-    def reference(self, camera: SceneCamera, pose: Pose, t: float) -> np.ndarray:
-        """C_M's high-risk mask above `pose` at time t. With the labels as the truth but a scene
-        that has only agent tracks, the agents' boxes (and ground outside the scene) are the
-        labelled hazards."""
+    def reference(self, camera: SceneCamera, pose: Pose, t: float) -> tuple[np.ndarray, np.ndarray | None]:
+        """C_M's high-risk mask above `pose` at time t, and the labels it was drawn from (None
+        where the network judges). With the labels as the truth but a scene that has only agent
+        tracks, the agents' boxes (and ground outside the scene) are the labelled hazards."""
         view = camera.render(metric_pose(pose), t)
         truth = truth_for(self.truth, camera.scene.labels is not None)
         if truth == "labels" and camera.scene.labels is None:
-            return np.isin(view.labels, AGENT_CLASSES) | (view.labels == NO_GROUND)
+            return np.isin(view.labels, AGENT_CLASSES) | (view.labels == NO_GROUND), view.labels
         if truth == "labels":
-            return high_risk(cv2.LUT(view.labels, self.lut), self.config.risk.high_level)
-        return high_risk(self.segmenter.risk(view), self.config.risk.high_level)
+            return high_risk(cv2.LUT(view.labels, self.lut), self.config.risk.high_level), view.labels
+        return high_risk(self.segmenter.risk(view), self.config.risk.high_level), None
 
     def touchdown(self, camera: SceneCamera, touchdown_ne: tuple[float, float], yaw: float, t: float) -> TouchdownMetrics:
         """The paper's touchdown metrics at a point, by this judge's reference."""
-        reference = self.reference(camera, Pose.at(*touchdown_ne, 0.1, yaw), t)
-        return touchdown_metrics(reference, self.camera.gsd_m(METRIC_ALTITUDE_M))
+        reference, labels = self.reference(camera, Pose.at(*touchdown_ne, 0.1, yaw), t)
+        return touchdown_metrics(reference, self.camera.gsd_m(METRIC_ALTITUDE_M), classes=labels)
 
     def example(self, trial: Trial) -> ExampleLanding:
         """The trial flown again, as the report's example of its configuration."""
@@ -183,7 +183,7 @@ class _Judge:
             if frames % IOU_EVERY:
                 return
             seen, covered = view_in_metric_camera(high_risk(step.risk, high), self.camera, step.pose, metric_pose(step.pose))
-            iou = high_risk_iou(seen, self.reference(camera, step.pose, step.t), covered)
+            iou = high_risk_iou(seen, self.reference(camera, step.pose, step.t)[0], covered)
             if iou is not None:
                 ious.append(iou)
 
@@ -207,6 +207,7 @@ class _Judge:
             proximity_capped=touchdown.proximity_capped if touchdown else None,
             w1=touchdown.w1 if touchdown else None,
             w2=touchdown.w2 if touchdown else None,
+            nearest_hazard=class_name(touchdown.nearest_class) if touchdown and touchdown.nearest_class is not None else None,
             iou=round(float(np.mean(ious)), 3) if ious else None,
             time_s=round(result.time_s, 2) if result.time_s is not None else None,
             # Where the time went: the search for a consistent spot, the descent, the last metres.
