@@ -20,7 +20,7 @@ def _touchdown_error_m(vehicle: PointMass) -> float:
 
 @pytest.mark.parametrize(
     "north, east, altitude, yaw",
-    [(0.0, 0.0, 25.0, 0.3), (15.0, -20.0, 40.0, -1.0), (5.0, 0.0, 12.0, 2.0), (0.0, -25.0, 55.0, math.pi)],
+    [(0.0, 0.0, 25.0, 0.3), (15.0, -20.0, 40.0, -1.0), (6.0, -4.0, 12.0, 2.0), (0.0, -25.0, 55.0, math.pi)],
 )
 def test_the_vehicle_lands_within_half_a_metre_of_the_lowest_risk_spot(north: float, east: float, altitude: float, yaw: float) -> None:
     vehicle = PointMass(north, east, altitude, yaw_rad=yaw)
@@ -117,12 +117,15 @@ def test_the_descent_is_fast_high_up_over_clear_ground_and_the_papers_rate_low_d
     assert min(clearances) == pytest.approx(3.0)  # the ring field's level 3 is 4.5 m out
 
 
-def test_a_hazard_near_the_spot_slows_the_descent_high_up() -> None:
+def test_hazards_near_the_spot_slow_the_descent_high_up() -> None:
     import cv2
 
+    # Four posts 2 m around the spot: the margin (1.5 m) keeps any spot clear of one post, but
+    # not far enough from all four for the ground to count as clear (3 m).
     near = FIELD.copy()
-    col, row = np.rint(GRID.to_cell(np.array((BEST_SPOT[0] + 1.0, BEST_SPOT[1])))).astype(int)
-    cv2.circle(near, (int(col), int(row)), int(0.3 / GRID.resolution_m), 4, -1)
+    for dn, de in ((2.0, 0.0), (-2.0, 0.0), (0.0, 2.0), (0.0, -2.0)):
+        col, row = np.rint(GRID.to_cell(np.array((BEST_SPOT[0] + dn, BEST_SPOT[1] + de)))).astype(int)
+        cv2.circle(near, (int(col), int(row)), int(0.3 / GRID.resolution_m), 4, -1)
     clear, crowded = Traced(*BEST_SPOT, 30.0), Traced(*BEST_SPOT, 30.0)
     fly(Config(), clear, FIELD, GRID)
     decisions = fly(Config(), crowded, near, GRID)

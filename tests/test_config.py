@@ -42,7 +42,6 @@ def test_a_partial_file_overrides_only_what_it_names(tmp_path: Path) -> None:
         ({"control": {"horizontal_kp": True}}, "control.horizontal_kp", "float"),
         ({"memory": 5}, "memory", "table"),
         ({"lander": {"ceiling_m": 1.0}}, "lander.ceiling_m", "final_altitude_m"),
-        ({"expansion": {"dilation_low_m": 3.0}}, "expansion.dilation_low_m", "shrinks"),
         ({"triggers": {"accept_system_ids": 255}}, "triggers.accept_system_ids", "array"),
         ({"triggers": {"accept_system_ids": [255, 0]}}, "triggers.accept_system_ids[1]", "≥ 1"),
         ({"triggers": {"accept_system_ids": [255, "gcs"]}}, "triggers.accept_system_ids[1]", "integer"),

@@ -37,6 +37,20 @@ def test_below_the_switch_a_hazard_grows_by_kd_metres() -> None:
     assert (profile[10 + grown_px + 2 :] == 0).all()
 
 
+@pytest.mark.parametrize("altitude_m", [2.0, 10.0, 25.0])
+def test_with_the_defaults_a_hedge_wide_strip_is_no_spot_at_any_height_and_a_lawn_is(altitude_m: float) -> None:
+    """A safe strip 2.5 m wide between paving and a roof (the gates hedge) keeps no ground at
+    risk 0 below the switch altitude; one 6 m wide keeps its middle."""
+    gsd = 0.1
+    expansion = RiskExpansion(ExpansionConfig())
+    for width_m, kept in ((2.5, False), (6.0, True)):
+        levels = np.full((101, 201), 2, np.uint8)
+        half = round(width_m / gsd / 2)
+        levels[:, 100 - half : 100 + half + 1] = 0
+        field = expansion(levels, altitude_m=altitude_m, gsd_m=gsd)
+        assert bool(field[50, 100] < 0.5) is kept, (width_m, float(field[50, 100]))
+
+
 def test_above_the_switch_there_is_no_dilation_only_the_large_gaussian() -> None:
     config = ExpansionConfig(switch_altitude_m=30, large_sigma_m=1.0, dilation_high_m=3.0)
     field = RiskExpansion(config)(_hazard_disc(40), altitude_m=45.0, gsd_m=0.1)

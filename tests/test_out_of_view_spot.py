@@ -16,7 +16,7 @@ from riskland.risk.pipeline import RiskPipeline
 CAMERA = CameraModel()
 PAVED = np.full((CAMERA.height_px, CAMERA.width_px), 2, np.uint8)
 LAWN_AT_THE_EDGE = PAVED.copy()
-LAWN_AT_THE_EDGE[150:210, 560:640] = 0  # a 5 m lawn at the right edge of the first view
+LAWN_AT_THE_EDGE[140:220, 540:640] = 0  # a lawn about 4 × 5 m at the right edge of the first view
 LEVEL = Pose.at(0.0, 0.0, 20.0)
 
 

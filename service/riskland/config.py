@@ -99,7 +99,11 @@ class ExpansionConfig:
     large_sigma_m: float = param(2.0, "σ of the large Gaussian (above the switch altitude).", lo=0.0)
     moderate_sigma_m: float = param(0.5, "σ of the moderate Gaussian (below the switch altitude).", lo=0.0)
     dilation_high_m: float = param(1.5, "k_d at the switch altitude: dilation radius.", lo=0.0)
-    dilation_low_m: float = param(0.3, "k_d at the ground; k_d(z) shrinks linearly towards it.", lo=0.0)
+    dilation_low_m: float = param(
+        1.5,
+        "k_d at the ground; k_d(z) moves linearly towards it from dilation_high_m. As wide as dilation_high_m by default: a margin that shrank near the ground (0.3 m) let a hedge or planted bed 1.5–2.5 m wide pass for a landing spot over real campus ground.",
+        lo=0.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -411,7 +415,6 @@ def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
 
 
 def _cross_checks(config: Config) -> None:
-    ex = config.expansion
     if config.lander.ceiling_m <= config.lander.final_altitude_m:
         raise ConfigError("lander.ceiling_m: must be above lander.final_altitude_m")
     descent = config.descent
@@ -419,8 +422,6 @@ def _cross_checks(config: Config) -> None:
         raise ConfigError("descent.fast_rate_m_s: must be at least descent.rate_m_s (equal gives the paper's single rate)")
     if descent.fast_above_m <= descent.slow_below_m:
         raise ConfigError("descent.fast_above_m: must be above descent.slow_below_m")
-    if ex.dilation_low_m > ex.dilation_high_m:
-        raise ConfigError("expansion.dilation_low_m: must not exceed expansion.dilation_high_m (k_d shrinks as the vehicle descends)")
     if config.link.setpoint_component_id == config.link.component_id:
         raise ConfigError("link.setpoint_component_id: must differ from link.component_id (MAVSDK keeps what is addressed to itself)")
     cam = config.camera

@@ -1,9 +1,14 @@
 """Altitude-dependent risk expansion (the paper's R_f).
 
 Above the switch altitude: R_f = G_large * R_local. Below it: R_f = G_moderate * Dilate_kd(z)(R_local),
-with k_d(z) shrinking linearly from `dilation_high_m` at the switch altitude to `dilation_low_m`
+with k_d(z) moving linearly from `dilation_high_m` at the switch altitude to `dilation_low_m`
 at the ground. Sizes are configured in metres and turned into pixels with the view's ground
 sampling distance.
+
+The paper shrinks k_d as the vehicle descends, trusting a closer view with narrower gaps. The
+defaults keep it at 1.5 m all the way down: over real campus ground a network reads a clipped
+hedge or a planted bed 1.5–2.5 m wide as lawn, and only a margin that stays wide rules such a strip
+out (docs/trials.md, "A margin kept to the ground").
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ class RiskExpansion:
         self.config = config
 
     def dilation_radius_m(self, altitude_m: float) -> float:
-        """k_d(z): the dilation radius below the switch altitude, shrinking as the vehicle descends."""
+        """k_d(z): the dilation radius below the switch altitude, linear in the altitude."""
         c = self.config
         frac = min(max(altitude_m / c.switch_altitude_m, 0.0), 1.0)
         return c.dilation_low_m + frac * (c.dilation_high_m - c.dilation_low_m)
