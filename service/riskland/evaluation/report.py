@@ -98,7 +98,7 @@ def table_markdown(summary: dict[str, dict[str, dict[str, object]]], judged_by: 
                 value = values[key]
                 text = "—" if value is None else fmt.format(value)
                 cells.append(f"**{text}**" if value is not None and value == best[key] and len(configs) > 1 else text)
-            causes = ", ".join(f"{name} {n}" for name, n in values.get("failed_on", {}).items()) or "—"  # type: ignore[union-attr]
+            causes = ", ".join(f"{name} {n}" for name, n in values["failed_on"].items()) or "—"  # type: ignore[union-attr]
             lines.append(f"| {scene} | {config} | " + " | ".join(cells) + f" | {causes} |")
     return "\n".join(lines) + "\n"
 

@@ -70,4 +70,7 @@ def class_name(class_id: int) -> str:
     """A label id as the risk table names it; `no ground` for NO_GROUND (outside the scene)."""
     if class_id == NO_GROUND:
         return "no ground"
-    return Cls(class_id).name.lower() if class_id in Cls._value2member_map_ else f"id {class_id}"
+    try:
+        return Cls(class_id).name.lower()
+    except ValueError:
+        return f"id {class_id}"
