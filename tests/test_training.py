@@ -251,3 +251,22 @@ def test_a_fixed_source_share_draws_that_source_so_often_and_the_others_alike() 
         next(samples(real, None, spec, seed=9, source_shares={"campus": 0.6, "city": 0.6}))
     with pytest.raises(RisklandError, match="balance"):
         next(samples(real, None, spec, seed=9, source_shares={"campus": 0.1}, balance="image"))
+
+
+@needs_real
+def test_a_fine_tune_may_change_the_input_size_but_not_the_network(tmp_path: Path) -> None:
+    """The U-Net is fully convolutional: the weights learnt at one input size fit another."""
+    import torch
+
+    real = load_real_pairs(REAL, exclude=("loveda",))
+    train(TrainConfig(**{**TINY.__dict__, "steps": 2}), tmp_path / "start", real, synthetic=False, progress=False)
+    start, _ = load_model(tmp_path / "start" / "model.pt")
+    bigger = TrainConfig(**{**TINY.__dict__, "steps": 1, "lr": 0.0, "input_hw": (96, 128), "finetune": str(tmp_path / "start" / "model.pt")})
+    train(bigger, tmp_path / "bigger", real, synthetic=False, progress=False)
+    tuned, meta = load_model(tmp_path / "bigger" / "model.pt")
+    assert meta.input_hw == (96, 128)
+    weights = {k: v for k, v in start.state_dict().items() if k.endswith("weight")}
+    assert weights and all(torch.equal(v, tuned.state_dict()[k]) for k, v in weights.items())  # lr 0: the start's weights
+    wider = TrainConfig(**{**TINY.__dict__, "steps": 1, "widths": (16, 32, 64, 128), "finetune": str(tmp_path / "start" / "model.pt")})
+    with pytest.raises(RisklandError, match="widths"):
+        train(wider, tmp_path / "wider", real, synthetic=False, progress=False)

@@ -82,10 +82,11 @@ def train(
     model = build_network(meta)
     if config.finetune and not (resume and (out / "checkpoint.pt").is_file()):
         start, start_meta = load_model(config.finetune)
-        if (start_meta.widths, start_meta.encoder, start_meta.input_hw) != (meta.widths, meta.encoder, meta.input_hw):
+        # The input size may change: the network is fully convolutional, so its weights fit any size.
+        if (start_meta.widths, start_meta.encoder) != (meta.widths, meta.encoder):
             raise RisklandError(
-                f"--finetune: {config.finetune} is a {start_meta.encoder} network of widths {start_meta.widths} at {start_meta.input_hw}, "
-                f"training asks for {meta.encoder}, {meta.widths} at {meta.input_hw}"
+                f"--finetune: {config.finetune} is a {start_meta.encoder} network of widths {start_meta.widths}, "
+                f"training asks for {meta.encoder}, {meta.widths}"
             )
         model.load_state_dict(start.state_dict())
     elif config.init:
