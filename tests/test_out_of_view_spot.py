@@ -30,8 +30,8 @@ def _tilted_away(lawn_ne: np.ndarray) -> Pose:
     raise AssertionError("no bank puts the lawn out of view")
 
 
-def _pipeline(keep: bool) -> tuple[RiskPipeline, np.ndarray, float]:
-    pipeline = RiskPipeline(Config(selection=replace(SelectionConfig(), keep_out_of_view=keep)), CAMERA)
+def _pipeline(keep: bool, keep_while_safe: bool = True) -> tuple[RiskPipeline, np.ndarray, float]:
+    pipeline = RiskPipeline(Config(selection=replace(SelectionConfig(), keep_out_of_view=keep, keep_while_safe=keep_while_safe)), CAMERA)
     pipeline.reset((0.0, 0.0))
     first = pipeline.step(LAWN_AT_THE_EDGE, LEVEL, 0.0)
     assert first.spot is not None and first.spot.risk < 1.0  # the lawn, though far, beats the paving below
@@ -52,10 +52,13 @@ def test_the_spot_out_of_view_stays_the_choice_only_when_kept(keep: bool) -> Non
         assert off_by > 3.0 and second.spot.risk > 1.5  # the paper's choice: paving in view
 
 
-def test_a_much_better_spot_in_view_still_takes_over() -> None:
-    pipeline, lawn, _ = _pipeline(keep=True)
+@pytest.mark.parametrize("keep_while_safe", [True, False])
+def test_a_much_better_spot_in_view_takes_over_only_from_an_unkept_one(keep_while_safe: bool) -> None:
+    pipeline, lawn, _ = _pipeline(keep=True, keep_while_safe=keep_while_safe)
     banked = _tilted_away(lawn)
     lawn_below = np.zeros_like(PAVED)  # now the view itself is all lawn, right below the vehicle
     second = pipeline.step(lawn_below, banked, 1 / 15)
     assert second.spot is not None
-    assert float(np.hypot(second.spot.north_m - lawn[0], second.spot.east_m - lawn[1])) > 3.0
+    off_by = float(np.hypot(second.spot.north_m - lawn[0], second.spot.east_m - lawn[1]))
+    # The lawn out of view was safe when last seen, so it stays; by the margin alone it is dropped.
+    assert (off_by < 0.01) is keep_while_safe and (off_by > 3.0) is not keep_while_safe

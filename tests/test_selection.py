@@ -91,3 +91,24 @@ def test_zero_margin_is_the_papers_plain_argmin() -> None:
     field[42:49, 27:34] = 0.05
     selector = SpotSelector(SelectionConfig(beta_per_m=0.0, switch_margin=0.0))
     assert selector.select(field, (80, 45), 0.1, keep_px=(30, 45))[0].u_px >= 127
+
+
+@pytest.mark.parametrize("kept_risk, kept", [(0.9, True), (1.5, True), (1.6, False)])
+def test_a_safe_current_spot_is_kept_against_any_cheaper_one(kept_risk: float, kept: bool) -> None:
+    """The gates ping-pong: the lawn below the hovering vehicle reads 0.9, a lawn 10 m off reads
+    0.3, and a margin of 0.15 hands the choice across at every arrival. Kept while it stays safe."""
+    field = _field_with_safe_spots((30, 45), (130, 45))
+    field[42:49, 27:34] = kept_risk
+    field[42:49, 127:134] = 0.3
+    selector = SpotSelector(SelectionConfig(beta_per_m=0.0, switch_margin=0.15))
+    best = selector.select(field, (80, 45), 0.1, keep_px=(30, 45), keep_radius_m=1.0, keep_risk_max=1.5)[0]
+    assert (27 <= best.u_px <= 33) is kept
+    assert (best.u_px >= 127) is not kept
+
+
+def test_without_a_risk_ceiling_the_margin_alone_decides() -> None:
+    field = _field_with_safe_spots((30, 45), (130, 45))
+    field[42:49, 27:34] = 0.9
+    field[42:49, 127:134] = 0.3
+    selector = SpotSelector(SelectionConfig(beta_per_m=0.0, switch_margin=0.15))
+    assert selector.select(field, (80, 45), 0.1, keep_px=(30, 45), keep_radius_m=1.0)[0].u_px >= 127

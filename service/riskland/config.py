@@ -118,10 +118,18 @@ class SelectionConfig:
         "to take its place; 0 is the paper's plain argmin.",
         lo=0.0,
     )
+    keep_while_safe: bool = param(
+        True,
+        "Keep p̄ against any other spot while the best spot near it stays safe (expanded risk at most risk.safe_max); "
+        "once it is not, switch_margin decides. Over real campus ground the lawn right below a low vehicle can read riskier "
+        "than a lawn 6 m off, and the other way round once the vehicle is there: by the margin alone the choice went back and forth. "
+        "Off: the margin alone.",
+    )
     keep_out_of_view: bool = param(
         True,
         "While p̄ is out of the camera's view (a body-fixed camera tilts away from the spot it flies to), keep it, at the risk "
-        "last seen there, unless the view offers a spot cheaper by switch_margin. Off: the paper's choice from the view alone.",
+        "last seen there, unless the view offers a spot cheaper by switch_margin (and, with keep_while_safe, p̄ is no longer "
+        "safe). Off: the paper's choice from the view alone.",
     )
 
 

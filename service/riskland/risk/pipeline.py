@@ -112,6 +112,11 @@ class RiskPipeline:
         north, east = view_camera.image_to_ground(pose, np.array([c.u_px, c.v_px], dtype=float))
         return Spot((c.u_px + 0.5) / scale - 0.5, (c.v_px + 0.5) / scale - 0.5, float(north), float(east), c.cost, c.risk)
 
+    @property
+    def _keep_risk_max(self) -> float:
+        """Up to this risk p̄ is kept against any other spot (selection.keep_while_safe)."""
+        return self.config.risk.safe_max if self.config.selection.keep_while_safe else -math.inf
+
     @staticmethod
     def _in_view(camera: CameraModel, px: tuple[int, int] | None) -> bool:
         return px is not None and 0 <= px[0] < camera.width_px and 0 <= px[1] < camera.height_px
@@ -121,10 +126,10 @@ class RiskPipeline:
         view loses the spot it is flying to, and the best spot left in view (often behind) would
         take over, to be dropped in turn once the vehicle turns. The memory still holds p̄'s
         ground as it was last seen, so p̄ stays the choice unless the view offers a spot cheaper
-        by the switch margin."""
+        by the switch margin and (with selection.keep_while_safe) p̄ is no longer safe."""
         c = self.config.selection
         kept_cost = c.alpha * self._kept_risk + c.beta_per_m * float(np.hypot(*(kept_ne - pose.ground_xy)))
-        if best.cost < kept_cost - c.switch_margin:
+        if best.cost < kept_cost - c.switch_margin and self._kept_risk > self._keep_risk_max:
             return best
         u, v = self.camera.ground_to_image(pose, kept_ne)
         return Spot(float(u), float(v), float(kept_ne[0]), float(kept_ne[1]), kept_cost, self._kept_risk)
@@ -163,7 +168,9 @@ class RiskPipeline:
             kept_ne = np.array(self.stabilizer.mean_ne)
             kept = view_camera.ground_to_image(pose, kept_ne)
             keep = (round(kept[0]), round(kept[1])) if np.isfinite(kept).all() else None
-        candidates = self.selector.select(risk_f, (round(nadir[0]), round(nadir[1])), gsd, keep, self.config.stabilizer.tau_m)
+        candidates = self.selector.select(
+            risk_f, (round(nadir[0]), round(nadir[1])), gsd, keep, self.config.stabilizer.tau_m, self._keep_risk_max
+        )
         spots = [self._spot(view_camera, pose, scale, c) for c in candidates]
         best = spots[0]
         if kept_ne is not None and self.config.selection.keep_out_of_view and self._kept_risk is not None and not self._in_view(view_camera, keep):

@@ -6,11 +6,14 @@ and it is the point below the vehicle that the vehicle can reach soonest.
 
 With a spot already chosen (p̄), the best spot within τ of it is kept unless another beats it by
 `switch_margin`. Without that hysteresis two far-apart spots of nearly equal cost take turns
-as the argmin, each switch resets the consistency count, and the vehicle hovers.
+as the argmin, each switch resets the consistency count, and the vehicle hovers. While that
+spot stays safe it is kept whatever the margin: the ground right below a low vehicle can read
+riskier than the same lawn seen from afar, so two safe spots would take turns all the same.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -27,6 +30,10 @@ class Candidate:
     v_px: int
     cost: float
     risk: float
+
+
+def _at(image: np.ndarray, px: tuple[int, int]) -> float:
+    return float(image[px[1], px[0]])
 
 
 class SpotSelector:
@@ -74,9 +81,12 @@ class SpotSelector:
         gsd_m: float,
         keep_px: tuple[int, int] | None = None,
         keep_radius_m: float = 1.0,
+        keep_risk_max: float = -math.inf,
     ) -> list[Candidate]:
         """The best spot first, then up to `alternatives` next-best spots, each at least
-        `separation_m` from those before it. `keep_px` is the spot chosen so far (p̄), if any."""
+        `separation_m` from those before it. `keep_px` is the spot chosen so far (p̄), if any: the
+        best spot near it is kept while its risk is at most `keep_risk_max`, or its cost within
+        the switch margin of the best."""
         cost = self.cost(risk_f, origin_px, gsd_m)
         separation_px = max(1, round(self.config.separation_m / gsd_m))
         found: list[Candidate] = []
@@ -86,7 +96,7 @@ class SpotSelector:
                 break
             if k == 0 and keep_px is not None:
                 near = self._best_near(cost, keep_px, max(1, round(keep_radius_m / gsd_m)))
-                if near is not None and near[0] <= min_cost + self.config.switch_margin:
+                if near is not None and (near[0] <= min_cost + self.config.switch_margin or _at(risk_f, near[1]) <= keep_risk_max):
                     min_cost, (u, v) = near
             found.append(Candidate(int(u), int(v), float(min_cost), float(risk_f[v, u])))
             # Ruling out the neighbourhood in the cost itself is cheaper than a masked search.
