@@ -89,6 +89,8 @@ class RiskPipeline:
         self.stabilizer = Stabilizer(config.stabilizer)
         self._timer = timer
         self._kept_risk: float | None = None  # R_f at p̄ when it was last in view
+        # Up to this risk p̄ is kept against any other spot (selection.keep_while_safe).
+        self._keep_risk_max = config.risk.safe_max if config.selection.keep_while_safe else -math.inf
 
     def reset(self, centre_ne: tuple[float, float], keep_memory: bool = False) -> None:
         """The emergency begins: forget the candidates, and the map unless it was warmed."""
@@ -112,11 +114,6 @@ class RiskPipeline:
         north, east = view_camera.image_to_ground(pose, np.array([c.u_px, c.v_px], dtype=float))
         return Spot((c.u_px + 0.5) / scale - 0.5, (c.v_px + 0.5) / scale - 0.5, float(north), float(east), c.cost, c.risk)
 
-    @property
-    def _keep_risk_max(self) -> float:
-        """Up to this risk p̄ is kept against any other spot (selection.keep_while_safe)."""
-        return self.config.risk.safe_max if self.config.selection.keep_while_safe else -math.inf
-
     @staticmethod
     def _in_view(camera: CameraModel, px: tuple[int, int] | None) -> bool:
         return px is not None and 0 <= px[0] < camera.width_px and 0 <= px[1] < camera.height_px
@@ -129,7 +126,7 @@ class RiskPipeline:
         by the switch margin and (with selection.keep_while_safe) p̄ is no longer safe."""
         c = self.config.selection
         kept_cost = c.alpha * self._kept_risk + c.beta_per_m * float(np.hypot(*(kept_ne - pose.ground_xy)))
-        if best.cost < kept_cost - c.switch_margin and self._kept_risk > self._keep_risk_max:
+        if not self.selector.keeps(kept_cost, self._kept_risk, best.cost, self._keep_risk_max):
             return best
         u, v = self.camera.ground_to_image(pose, kept_ne)
         return Spot(float(u), float(v), float(kept_ne[0]), float(kept_ne[1]), kept_cost, self._kept_risk)

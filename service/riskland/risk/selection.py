@@ -32,10 +32,6 @@ class Candidate:
     risk: float
 
 
-def _at(image: np.ndarray, px: tuple[int, int]) -> float:
-    return float(image[px[1], px[0]])
-
-
 class SpotSelector:
     def __init__(self, config: SelectionConfig) -> None:
         self.config = config
@@ -74,6 +70,11 @@ class SpotSelector:
         min_cost, _, (u, v), _ = cv2.minMaxLoc(cost[y0:y1, x0:x1], disc)
         return min_cost, (u + x0, v + y0)
 
+    def keeps(self, kept_cost: float, kept_risk: float, best_cost: float, keep_risk_max: float) -> bool:
+        """Whether p̄ (or the best spot near it) stays the choice against the best spot elsewhere:
+        while its risk is at most `keep_risk_max`, or its cost is within the switch margin."""
+        return kept_risk <= keep_risk_max or kept_cost <= best_cost + self.config.switch_margin
+
     def select(
         self,
         risk_f: np.ndarray,
@@ -85,8 +86,7 @@ class SpotSelector:
     ) -> list[Candidate]:
         """The best spot first, then up to `alternatives` next-best spots, each at least
         `separation_m` from those before it. `keep_px` is the spot chosen so far (p̄), if any: the
-        best spot near it is kept while its risk is at most `keep_risk_max`, or its cost within
-        the switch margin of the best."""
+        best spot near it comes first while it `keeps`."""
         cost = self.cost(risk_f, origin_px, gsd_m)
         separation_px = max(1, round(self.config.separation_m / gsd_m))
         found: list[Candidate] = []
@@ -96,7 +96,7 @@ class SpotSelector:
                 break
             if k == 0 and keep_px is not None:
                 near = self._best_near(cost, keep_px, max(1, round(keep_radius_m / gsd_m)))
-                if near is not None and (near[0] <= min_cost + self.config.switch_margin or _at(risk_f, near[1]) <= keep_risk_max):
+                if near is not None and self.keeps(near[0], float(risk_f[near[1][1], near[1][0]]), min_cost, keep_risk_max):
                     min_cost, (u, v) = near
             found.append(Candidate(int(u), int(v), float(min_cost), float(risk_f[v, u])))
             # Ruling out the neighbourhood in the cost itself is cheaper than a masked search.
