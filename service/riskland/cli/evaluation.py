@@ -78,11 +78,12 @@ def _campus(segmenter, root: str, gsd_m: float) -> dict[str, dict]:  # noqa: ANN
     counts["pooled"] = functools.reduce(operator.add, counts.values())  # each frame segmented once
     rows = {place: dataclasses.asdict(campus_scores(scores(c, segmenter.lut))) for place, c in counts.items()}
     print(f"\nStanford campus, Y-Net's maps, at {gsd_m:g} m per network pixel (targets: IoU ≥ 0.6, terrain safe ≥ 0.8, terrain→high ≤ 0.05, paving→high ≤ 0.10, hazard→safe ≤ 0.05)")
-    print(f"{'place':<32}{'high-risk IoU':>14}{'terrain safe':>14}{'terrain→high':>14}{'paving→high':>13}{'hazard→safe':>13}")
+    print(f"{'place':<32}{'high-risk IoU':>14}{'terrain safe':>14}{'terrain→high':>14}{'paving→high':>13}{'hazard→safe':>13}{'hazard→not high':>17}")
+    keys = ("terrain_read_safe", "terrain_flagged_high", "paving_flagged_high", "hazard_read_safe", "hazard_not_high")
     for place, row in rows.items():
         seen = f"{len(by_place.get(place, frames))} frames" if place == "pooled" else "trained on" if place in trained else "held out"
-        cells = ("-" if row[k] is None else f"{row[k]:.2f}" for k in ("terrain_read_safe", "terrain_flagged_high", "paving_flagged_high", "hazard_read_safe"))
-        print(f"{place + ' (' + seen + ')':<32}{row['high_risk_iou']:>14.2f}" + "".join(f"{c:>{w}}" for c, w in zip(cells, (14, 14, 13, 13))))
+        cells = ("-" if row[k] is None else f"{row[k]:.2f}" for k in keys)
+        print(f"{place + ' (' + seen + ')':<32}{row['high_risk_iou']:>14.2f}" + "".join(f"{c:>{w}}" for c, w in zip(cells, (14, 14, 13, 13, 17))))
     return rows
 
 

@@ -52,6 +52,9 @@ class CampusScores:
     terrain_flagged_high: float | None
     paving_flagged_high: float | None  # pavement and road
     hazard_read_safe: float | None  # structure and tree read safe: the dangerous error
+    # Structure and tree read below high risk (as paving or safer): what a lander that finds no
+    # safe spot and settles for the best in view can still set down on.
+    hazard_not_high: float | None = None
 
 
 def _pooled(shares: dict[str, float], pixels: dict[str, int], classes: tuple[str, ...]) -> float | None:
@@ -63,12 +66,14 @@ def campus_scores(scores: Scores) -> CampusScores:
     """The campus figures of scores taken over Y-Net-mapped frames."""
     flagged, safe, pixels = scores.class_flagged_high, scores.class_read_safe, scores.class_pixels
     terrain, paving, hazards = ("soil",), ("sidewalk", "paved"), ("building", "tree")
+    hazard_high = _pooled(flagged, pixels, hazards)
     return CampusScores(
         high_risk_iou=scores.high_risk_iou,
         terrain_read_safe=_pooled(safe, pixels, terrain),
         terrain_flagged_high=_pooled(flagged, pixels, terrain),
         paving_flagged_high=_pooled(flagged, pixels, paving),
         hazard_read_safe=_pooled(safe, pixels, hazards),
+        hazard_not_high=None if hazard_high is None else 1.0 - hazard_high,
     )
 
 
