@@ -131,10 +131,10 @@ def test_the_campus_scores_catch_hazards_read_as_lawn_and_lawn_read_as_hazard(tm
     roofs = campus_scores(evaluate(_ReadsEverythingAs(Cls.BUILDING), frames, lut, gsd_m=0.04))
     assert roofs.hazard_read_safe == 0.0 and roofs.terrain_flagged_high == 1.0
     assert roofs.hazard_not_high == 0.0
+    assert roofs.high_risk_iou == pytest.approx(0.5, abs=0.01)  # half the ground is tree
     paving = campus_scores(evaluate(_ReadsEverythingAs(Cls.PAVED), frames, lut, gsd_m=0.04))
     # Trees read as paving: not the dangerous error, yet what a lander with no safe spot takes.
     assert paving.hazard_read_safe == 0.0 and paving.hazard_not_high == 1.0
-    assert roofs.high_risk_iou == pytest.approx(0.5, abs=0.01)  # half the ground is tree
 
 
 class _ReadsLeftAsLawn(_ReadsEverythingAs):

@@ -54,7 +54,7 @@ class CampusScores:
     hazard_read_safe: float | None  # structure and tree read safe: the dangerous error
     # Structure and tree read below high risk (as paving or safer): what a lander that finds no
     # safe spot and settles for the best in view can still set down on.
-    hazard_not_high: float | None = None
+    hazard_not_high: float | None
 
 
 def _pooled(shares: dict[str, float], pixels: dict[str, int], classes: tuple[str, ...]) -> float | None:
