@@ -45,12 +45,15 @@ def test_image_ground_image_round_trip(pose: Pose, uv: tuple[float, float]) -> N
     np.testing.assert_allclose(back, uv, atol=1e-6)
 
 
-@given(poses(), st.floats(-0.45, 0.45), st.floats(-0.45, 0.45))
-def test_ground_image_ground_round_trip(pose: Pose, fn: float, fe: float) -> None:
-    # A ground point inside the view: somewhere between the footprint's corners.
+@given(poses(), st.floats(0.05, 0.95), st.floats(0.05, 0.95))
+def test_ground_image_ground_round_trip(pose: Pose, s: float, t: float) -> None:
+    # A ground point inside the view: a bilinear mix of the footprint's corners, which stays in
+    # their convex hull, the footprint itself. (Steps along the diagonals from the centre leave
+    # a footprint as skewed as a tilted view's near the horizon.)
     footprint = CAMERA.footprint(pose)
     assume(np.isfinite(footprint).all())
-    point = footprint.mean(axis=0) + fn * (footprint[0] - footprint[2]) + fe * (footprint[1] - footprint[3])
+    c0, c1, c2, c3 = footprint
+    point = (1 - s) * (1 - t) * c0 + s * (1 - t) * c1 + s * t * c2 + (1 - s) * t * c3
     uv = CAMERA.ground_to_image(pose, point)
     np.testing.assert_allclose(CAMERA.image_to_ground(pose, uv), point, atol=1e-6 * max(1.0, np.abs(point).max()))
 
