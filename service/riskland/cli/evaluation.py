@@ -78,12 +78,18 @@ def _campus(segmenter, root: str, gsd_m: float) -> dict[str, dict]:  # noqa: ANN
     counts["pooled"] = functools.reduce(operator.add, counts.values())  # each frame segmented once
     rows = {place: dataclasses.asdict(campus_scores(scores(c, segmenter.lut))) for place, c in counts.items()}
     print(f"\nStanford campus, Y-Net's maps, at {gsd_m:g} m per network pixel (targets: IoU ≥ 0.6, terrain safe ≥ 0.8, terrain→high ≤ 0.05, paving→high ≤ 0.10, hazard→safe ≤ 0.05)")
-    print(f"{'place':<32}{'high-risk IoU':>14}{'terrain safe':>14}{'terrain→high':>14}{'paving→high':>13}{'hazard→safe':>13}{'hazard→not high':>17}")
-    keys = ("terrain_read_safe", "terrain_flagged_high", "paving_flagged_high", "hazard_read_safe", "hazard_not_high")
+    columns = (  # the share each column reads, its title, its width
+        ("terrain_read_safe", "terrain safe", 14),
+        ("terrain_flagged_high", "terrain→high", 14),
+        ("paving_flagged_high", "paving→high", 13),
+        ("hazard_read_safe", "hazard→safe", 13),
+        ("hazard_not_high", "hazard→not high", 17),
+    )
+    print(f"{'place':<32}{'high-risk IoU':>14}" + "".join(f"{title:>{width}}" for _, title, width in columns))
     for place, row in rows.items():
         seen = f"{len(by_place.get(place, frames))} frames" if place == "pooled" else "trained on" if place in trained else "held out"
-        cells = ("-" if row[k] is None else f"{row[k]:.2f}" for k in keys)
-        print(f"{place + ' (' + seen + ')':<32}{row['high_risk_iou']:>14.2f}" + "".join(f"{c:>{w}}" for c, w in zip(cells, (14, 14, 13, 13, 17))))
+        cells = ("-" if row[key] is None else f"{row[key]:.2f}" for key, _, _ in columns)
+        print(f"{place + ' (' + seen + ')':<32}{row['high_risk_iou']:>14.2f}" + "".join(f"{c:>{w}}" for c, (_, _, w) in zip(cells, columns)))
     return rows
 
 
