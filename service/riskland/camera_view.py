@@ -17,3 +17,4 @@ class CameraView:
     labels: np.ndarray | None  # class ids, NO_GROUND outside the scene; None from a real camera
     pose: Pose  # the vehicle's pose at the frame's capture time
     t: float  # the capture time, on the clock of whoever drives the core
+    depth_m: np.ndarray | None = None  # depth along the optical axis per pixel: the emulator's truth, or a depth camera's frame

@@ -9,6 +9,7 @@ with climb-rate input does (PI, so drag leaves no steady error). Optional wind (
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,9 +46,10 @@ class MultirotorState:
 
 
 class Multirotor:
-    def __init__(self, config: DynamicsConfig, state: MultirotorState, seed: int = 0) -> None:
+    def __init__(self, config: DynamicsConfig, state: MultirotorState, seed: int = 0, surface_m: Callable[[float, float], float] | None = None) -> None:
         self.config = config
         self.state = state
+        self._surface_m = surface_m  # the height of what stands under (north, east); None: flat ground
         self._rng = np.random.default_rng(seed)
         self._gust = np.zeros(2)
         self._climb_integral = 0.0
@@ -109,7 +111,8 @@ class Multirotor:
         force = rotation @ np.array([0.0, 0.0, -thrust_n]) + np.array([0.0, 0.0, c.mass_kg * G]) - c.drag_n_s_m * air
         s.velocity_ned = s.velocity_ned + force / c.mass_kg * dt
         s.position_ned = s.position_ned + s.velocity_ned * dt
-        if s.position_ned[2] >= 0.0:
-            s.position_ned[2] = 0.0
+        floor = -self._surface_m(float(s.position_ned[0]), float(s.position_ned[1])) if self._surface_m else 0.0
+        if s.position_ned[2] >= floor:
+            s.position_ned[2] = floor
             s.velocity_ned[:] = 0.0
             s.landed = True

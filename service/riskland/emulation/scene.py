@@ -1,7 +1,8 @@
 """A Scene: nadir aerial ground truth for the emulator (the format DESIGN.md describes).
 
 A scene has a background (an image, or a video played in time), its scale, optional per-pixel
-labels and optional moving agents. Labels are riskland's class ids, or a dataset's own, mapped at
+labels, optional heights (2.5D: a uint16 PNG of centimetres above the local ground on the
+background's grid) and optional moving agents. Labels are riskland's class ids, or a dataset's own, mapped at
 load when `labels_encoding` names the dataset (`ynet` for the Stanford campus maps). The world origin is the centre of the
 background, north up and east right, so a scene is a GroundGrid of `metres_per_pixel`.
 
@@ -30,7 +31,8 @@ from riskland.geometry import GroundGrid
 
 DEFAULT_HFOV_DEG = 82.1
 _VIDEO_SUFFIXES = {".mp4", ".mov", ".avi", ".mkv", ".m4v", ".webm"}
-_MANIFEST_KEYS = {"name", "background", "metres_per_pixel", "altitude_m", "srt", "hfov_deg", "labels", "labels_encoding", "agents", "agents_fps"}
+_MANIFEST_KEYS = {"name", "background", "metres_per_pixel", "altitude_m", "srt", "hfov_deg", "labels", "labels_encoding", "agents", "agents_fps", "heights"}
+HEIGHT_UNIT_M = 0.01  # a heights PNG holds centimetres
 
 
 class SceneError(RisklandError):
@@ -75,12 +77,23 @@ class Scene:
     labels: np.ndarray | None = None
     agents: AgentTracks = field(default_factory=AgentTracks.empty)
     dynamic: bool = True
+    heights_m: np.ndarray | None = None  # float32 metres above the local ground; None: flat
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.metres_per_pixel) and self.metres_per_pixel > 0):
             raise SceneError(f"scene {self.name!r}: metres_per_pixel must be > 0, got {self.metres_per_pixel!r}")
         if self.labels is not None and self.labels.shape != self.shape_px:
             raise SceneError(f"scene {self.name!r}: labels are {self.labels.shape[::-1]} px, background {self.shape_px[::-1]} px")
+        if self.heights_m is not None and self.heights_m.shape != self.shape_px:
+            raise SceneError(f"scene {self.name!r}: heights are {self.heights_m.shape[::-1]} px, background {self.shape_px[::-1]} px")
+
+    def surface_height_m(self, north_m: float, east_m: float) -> float:
+        """The height of the surface at a ground point (0 where the scene is flat or ends)."""
+        if self.heights_m is None:
+            return 0.0
+        col, row = np.rint(self.grid.to_cell(np.array([north_m, east_m]))).astype(int)
+        h, w = self.shape_px
+        return float(self.heights_m[row, col]) if 0 <= row < h and 0 <= col < w else 0.0
 
     @property
     def shape_px(self) -> tuple[int, int]:
@@ -125,11 +138,33 @@ class Scene:
         if self.labels is not None:
             cv2.imwrite(str(folder / "labels.png"), self.labels)
             lines.append('labels = "labels.png"')
+        if self.heights_m is not None:
+            cv2.imwrite(str(folder / "heights.png"), heights_to_png(self.heights_m))
+            lines.append('heights = "heights.png"')
         if len(self.agents):
             self.agents.write_sdd(folder / "agents.txt")
             lines += ['agents = "agents.txt"', f"agents_fps = {self.agents.fps!r}"]
         (folder / "scene.toml").write_text("\n".join(lines) + "\n", encoding="utf-8")
         return folder / "scene.toml"
+
+
+def heights_to_png(heights_m: np.ndarray) -> np.ndarray:
+    """Metres as the manifest's uint16 centimetres (clipped to 0..655.35 m)."""
+    return np.clip(np.rint(heights_m / HEIGHT_UNIT_M), 0, 65535).astype(np.uint16)
+
+
+def read_heights(path: Path, shape_px: tuple[int, int], source: Path | str) -> np.ndarray:
+    """A heights PNG as float32 metres; a named error for anything but a single-channel uint16
+    image of the background's size."""
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise SceneError(f"{source}: heights: cannot read {path} (not an image, or corrupt)")
+    if image.dtype != np.uint16 or image.ndim != 2:
+        got = f"{image.dtype}, {1 if image.ndim == 2 else image.shape[2]} channel(s)"
+        raise SceneError(f"{source}: heights: {path} must be a single-channel 16-bit PNG of centimetres, got {got}")
+    if image.shape != shape_px:
+        raise SceneError(f"{source}: heights: {path} is {image.shape[1]}×{image.shape[0]} px, the background {shape_px[1]}×{shape_px[0]} px")
+    return image.astype(np.float32) * HEIGHT_UNIT_M
 
 
 def srt_altitude_m(path: Path) -> float:
@@ -228,12 +263,13 @@ def load_scene(path: str | Path) -> Scene:
     labels = _labels(base, data, manifest, background.shape[:2]) if "labels" in data else None
     if "labels_encoding" in data and labels is None:
         raise SceneError(f"{manifest}: labels_encoding: given without labels")
+    heights = read_heights(_file(base, data, "heights", manifest), background.shape[:2], manifest) if "heights" in data else None
     agents = AgentTracks.empty()
     if "agents" in data:
         fps = _number(data, "agents_fps", manifest) if "agents_fps" in data else 30.0
         agents = AgentTracks.read_sdd(_file(base, data, "agents", manifest), fps)
     name = data.get("name", manifest.parent.name if manifest.name == "scene.toml" else manifest.stem)
     try:
-        return Scene(str(name), background, mpp, labels, agents)
+        return Scene(str(name), background, mpp, labels, agents, heights_m=heights)
     except SceneError as err:
         raise SceneError(f"{manifest}: {err}") from None

@@ -6,6 +6,11 @@ is UNKNOWN. Its pixels mirror the scene across the edge, because a network sees 
 black void beside a lawn made the shipped one read the lawn as vehicles (over hyang_video8's
 edge, 30 m up), which no real camera, seeing ground all round, would show it. Agents are
 projected as ground polygons and drawn into both, so the labels of what moves are exact too.
+
+A scene with heights is seen in true perspective (emulation/relief.py casts the rays): roofs and
+crowns lean away from the point below the camera, shift as it moves and hide what lies behind
+them. Agents walk on the ground, so they show only where the ray meets the ground. Every view
+carries the depth along the optical axis: the truth for tests, and a depth camera's frame.
 """
 
 from __future__ import annotations
@@ -16,12 +21,14 @@ import numpy as np
 
 from riskland.camera_view import CameraView
 from riskland.emulation.agents import AgentBoxes
+from riskland.emulation.relief import Relief, ray_depth_m
 from riskland.emulation.scene import Scene
 from riskland.emulation.synthetic import car_top
 from riskland.geometry import CameraModel, Pose, render_from_ground
 from riskland.perception.classes import NO_GROUND, Cls
 
 METRIC_ALTITUDE_M = 30.0
+_ON_GROUND_M = 0.3  # a ray that meets the scene lower than this sees the ground, and its agents
 _AGENT_BGR = {
     Cls.VEHICLE: [(30, 30, 200), (200, 200, 200), (25, 25, 25), (160, 90, 30), (235, 235, 240), (40, 120, 200)],
     Cls.PERSON: [(40, 40, 180), (180, 60, 40), (30, 160, 200), (200, 200, 200), (60, 60, 60), (150, 40, 150)],
@@ -60,27 +67,42 @@ class SceneCamera:
     def __init__(self, scene: Scene, camera: CameraModel) -> None:
         self.scene = scene
         self.camera = camera
+        self.relief = Relief(scene.heights_m, scene.grid) if scene.heights_m is not None else None
 
     def render(self, pose: Pose, t: float, camera: CameraModel | None = None) -> CameraView:
         camera = camera or self.camera
         scene = self.scene
-        image = render_from_ground(scene.image_at(t), scene.grid, camera, pose, interpolation=cv2.INTER_LINEAR, border_mode=cv2.BORDER_REFLECT)
-        if scene.labels is not None:
-            labels = render_from_ground(scene.labels, scene.grid, camera, pose, border_value=NO_GROUND)
-        else:
-            # Without labels the scene still knows where it has ground, if not what it is.
-            inside = render_from_ground(np.zeros(scene.shape_px, np.uint8), scene.grid, camera, pose, border_value=NO_GROUND)
-            labels = np.where(inside == NO_GROUND, NO_GROUND, int(Cls.UNKNOWN)).astype(np.uint8)
-        agents = scene.agents_at(t)
-        if len(agents.boxes):
-            polygons = camera.ground_to_image(pose, _agent_corners(agents, scene))
-            with np.errstate(invalid="ignore"):
-                lo, hi = polygons.min(axis=1), polygons.max(axis=1)
-                seen = (hi[:, 0] >= 0) & (hi[:, 1] >= 0) & (lo[:, 0] < camera.width_px) & (lo[:, 1] < camera.height_px)
-            if seen.any():
-                visible = AgentBoxes(agents.boxes[seen], agents.classes[seen], agents.track_ids[seen])
-                draw_agents(image, labels, visible, polygons[seen])
-        return CameraView(image, labels, pose, t)
+        # Without labels the scene still knows where it has ground, if not what it is.
+        classes = scene.labels if scene.labels is not None else np.full(scene.shape_px, int(Cls.UNKNOWN), np.uint8)
+        hits = self.relief.cast(camera, pose) if self.relief is not None else None
+        if hits is None:
+            image = render_from_ground(scene.image_at(t), scene.grid, camera, pose, interpolation=cv2.INTER_LINEAR, border_mode=cv2.BORDER_REFLECT)
+            labels = render_from_ground(classes, scene.grid, camera, pose, border_value=NO_GROUND)
+            self._draw_agents(image, labels, pose, t, camera)
+            return CameraView(image, labels, pose, t, ray_depth_m(camera, pose, 0.0))
+        image = cv2.remap(scene.image_at(t), hits.map_col, hits.map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        labels = cv2.remap(classes, hits.map_col, hits.map_row, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=NO_GROUND)
+        # Agents walk on the ground: where a ray meets a roof or a crown first, they are hidden.
+        with_agents, agent_labels = image.copy(), labels.copy()
+        if self._draw_agents(with_agents, agent_labels, pose, t, camera):
+            ground = (hits.height_m < _ON_GROUND_M).astype(np.uint8)
+            cv2.copyTo(with_agents, ground, image)
+            cv2.copyTo(agent_labels, ground, labels)
+        return CameraView(image, labels, pose, t, ray_depth_m(camera, pose, hits.height_m))
+
+    def _draw_agents(self, image: np.ndarray, labels: np.ndarray, pose: Pose, t: float, camera: CameraModel) -> bool:
+        """Draw the agents in view as ground polygons; whether any was."""
+        agents = self.scene.agents_at(t)
+        if not len(agents.boxes):
+            return False
+        polygons = camera.ground_to_image(pose, _agent_corners(agents, self.scene))
+        with np.errstate(invalid="ignore"):
+            lo, hi = polygons.min(axis=1), polygons.max(axis=1)
+            seen = (hi[:, 0] >= 0) & (hi[:, 1] >= 0) & (lo[:, 0] < camera.width_px) & (lo[:, 1] < camera.height_px)
+        if not seen.any():
+            return False
+        draw_agents(image, labels, AgentBoxes(agents.boxes[seen], agents.classes[seen], agents.track_ids[seen]), polygons[seen])
+        return True
 
     def metric_view(self, vehicle: Pose, t: float, altitude_m: float = METRIC_ALTITUDE_M) -> CameraView:
         """The metric camera C_M: nadir, `altitude_m` above the ground below the vehicle,

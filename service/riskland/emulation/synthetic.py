@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from riskland.emulation.agents import AgentTracks
+from riskland.emulation.heights import heights_from_labels
 from riskland.emulation.scene import Scene
 from riskland.perception.classes import Cls
 
@@ -51,6 +52,9 @@ class SyntheticSpec:
     # Training scenes want more trees than the built-in scene has; 0 leaves a scene as it was.
     woods: float = 0.0  # share of lawn lots grown over with closed canopy
     street_trees: float = 0.0  # chance of a tree at each slot along the sidewalks, shading the road
+    # 2.5D: roofs, crowns, parked cars and clutter stand up (emulation/heights.py's rule). Off,
+    # the block is the flat picture every trained model and test has known.
+    heights: bool = False
 
 
 class _Canvas:
@@ -409,4 +413,5 @@ def generate_scene(seed: int = 0, spec: SyntheticSpec = SyntheticSpec()) -> Scen
         _street_trees(c, extent, rows, cols, sun, spec.street_trees)
     image = _texture(c)
     agents = _agents(rng, spec, rows, cols, c.labels)
-    return Scene(f"synthetic-{seed}", image, spec.metres_per_pixel, c.labels, agents)
+    heights = heights_from_labels(c.labels, spec.metres_per_pixel, [seed, 2]) if spec.heights else None
+    return Scene(f"synthetic-{seed}", image, spec.metres_per_pixel, c.labels, agents, heights_m=heights)

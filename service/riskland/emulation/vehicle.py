@@ -8,6 +8,7 @@ HOLD and RELEASE hover in place. It reports telemetry with the flight mode and a
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -23,9 +24,12 @@ _HOLD_KP, _HOLD_KD, _HOLD_TILT = 0.25, 0.35, math.radians(10)
 
 
 class EmulatedVehicle:
-    def __init__(self, start: Pose, dynamics: DynamicsConfig = DynamicsConfig(), seed: int = 0) -> None:
+    def __init__(
+        self, start: Pose, dynamics: DynamicsConfig = DynamicsConfig(), seed: int = 0, surface_m: Callable[[float, float], float] | None = None
+    ) -> None:
         state = MultirotorState(np.array([start.north_m, start.east_m, start.down_m]), yaw_rad=start.yaw_rad)
-        self.body = Multirotor(dynamics, state, seed)
+        # Touchdown is on whatever stands under the vehicle (a scene's surface_height_m).
+        self.body = Multirotor(dynamics, state, seed, surface_m)
         self.mode = FlightMode.OTHER
         self._hold_ne = np.array([start.north_m, start.east_m])
         self._hold_alt = start.altitude_m
