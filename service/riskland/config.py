@@ -245,6 +245,36 @@ class PerceptionConfig:
 
 
 @dataclass(frozen=True)
+class HeightConfig:
+    enabled: bool = param(
+        False,
+        "Height from motion: what stands up in the parallax between frames becomes high risk beside the network's risk. "
+        "Unknown height (too short a baseline, no texture) changes nothing.",
+    )
+    work_width_px: int = param(640, "Frames are resized to this width for the flow: its cost and its resolution.", lo=64, hi=4096)
+    history_s: float = param(3.0, "How far back an earlier frame may be taken from for the parallax.", lo=0.1, hi=30.0)
+    min_baseline_m: float = param(
+        1.5, "The earlier frame is the latest at least this far from the camera now (else the farthest kept).", lo=0.0, hi=100.0
+    )
+    sweep_heights_m: tuple[float, ...] = param(
+        (0.0, 6.0), "The planes the earlier frame is warped through before the flow (metres): a roof near one of them moves little, so its flow holds."
+    )
+    max_sigma_m: float = param(0.5, "Heights less certain than this (one standard deviation) are unknown.", lo=0.01, hi=10.0)
+    flow_sigma_px: float = param(0.35, "The flow's noise at the working size, from which each height's certainty follows.", lo=0.01, hi=10.0)
+    elevated_m: float = param(1.0, "What stands at least this high above the fitted ground is high risk.", lo=0.1, hi=50.0)
+    step_m: float = param(
+        0.5, "Where the height changes by more than this within step_window_m, the ground is a step no vehicle stands on: high risk.", lo=0.05, hi=50.0
+    )
+    step_window_m: float = param(0.5, "The ground width over which step_m is measured.", lo=0.05, hi=10.0)
+    max_ground_offset_m: float = param(
+        2.0,
+        "The ground is fitted, not taken from the altitude; a fit further than this from the altitude's ground plane is refused "
+        "(a roof filling the view is not the ground).",
+        lo=0.0, hi=100.0,
+    )
+
+
+@dataclass(frozen=True)
 class LinkConfig:
     url: str = param(
         "udpin://127.0.0.1:14540",
@@ -363,6 +393,7 @@ class Config:
     descent: DescentConfig = field(default_factory=DescentConfig)
     lander: LanderConfig = field(default_factory=LanderConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    height: HeightConfig = field(default_factory=HeightConfig)
     link: LinkConfig = field(default_factory=LinkConfig)
     triggers: TriggerConfig = field(default_factory=TriggerConfig)
     service: ServiceConfig = field(default_factory=ServiceConfig)

@@ -26,6 +26,8 @@ from riskland.emulation.truth import touchdown_truth
 from riskland.emulation.vehicle import EmulatedVehicle
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import load_risk_table, risk_lut
+from riskland.perception.height_cue import HeightCue, height_risk
+from riskland.perception.parallax import HeightEstimate
 
 
 class Segmenter(Protocol):
@@ -51,6 +53,7 @@ class FlightStep:
     decision: LanderDecision
     view: CameraView | None  # the camera frame, on perception steps
     risk: np.ndarray | None
+    heights: HeightEstimate | None = None  # the height cue's estimate, where it runs
 
 
 @dataclass
@@ -103,25 +106,30 @@ def fly_landing(
     wall0 = time.perf_counter()
     camera = CameraModel.from_config(config.camera)
     scene_camera = SceneCamera(scene, camera)
-    vehicle = EmulatedVehicle(start, flight.dynamics, seed)
+    vehicle = EmulatedVehicle(start, flight.dynamics, seed, scene.surface_height_m)
     lander = Lander(config, camera) if controlled else UncontrolledLander(config, camera, np.random.default_rng(seed))
+    height_cue = HeightCue(config.height, camera) if config.height.enabled and controlled else None
     dt = 1.0 / flight.rate_hz
     trajectory, decisions = [], []
     frames, touchdown_t = 0, None
     for i in range(int(flight.t_max_s * flight.rate_hz) + 1):
         t = i * dt
         telemetry = vehicle.telemetry(t)
-        view = risk = frame = None
+        view = risk = frame = heights = None
         if controlled and i % flight.perception_every == 0 and not vehicle.landed:
             view = scene_camera.render(vehicle.pose, t)
             risk = segmenter.risk(view)
-            frame = RiskFrame(t, risk, telemetry.pose())
+            seen_from = telemetry.pose()
+            if height_cue is not None:
+                heights = height_cue.update(view.image, seen_from, t)
+                risk = height_risk(risk, heights, config.height, config.risk.high_level, camera.gsd_m(max(seen_from.altitude_m, 1.0)))
+            frame = RiskFrame(t, risk, seen_from)
             frames += 1
         decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0)))
         decisions.append(decision)
         trajectory.append((t, vehicle.pose.north_m, vehicle.pose.east_m, vehicle.pose.altitude_m))
         if observer is not None:
-            observer(FlightStep(t, vehicle.pose, decision, view, risk))
+            observer(FlightStep(t, vehicle.pose, decision, view, risk, heights))
         if vehicle.landed:
             touchdown_t = t
             break

@@ -1,0 +1,99 @@
+"""The height cue, as flight runs it: frames and poses in, a height map and its risk out.
+
+It keeps the last `history_s` of frames (grey, at the working size) with the poses they were
+seen from, and estimates each new frame's heights against the latest kept frame at least
+`min_baseline_m` away (else the farthest one kept): the longer the baseline, the more parallax a
+height makes, and the more of the frame gets a confident height. Then `height_risk` raises to
+high risk what stands `elevated_m` above the fitted ground, and the steps and slopes no vehicle
+stands on; an unknown height leaves the network's risk as it was.
+
+Pure: the time is an input, and nothing is read or written (DESIGN.md). It imports the
+foundations and perception only.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from riskland.config import HeightConfig
+from riskland.geometry import CameraModel, Pose
+from riskland.perception.parallax import HeightEstimate, ParallaxEstimator, ParallaxParams, PinholeView
+from riskland.risk.memory import UNKNOWN
+
+
+@dataclass(frozen=True)
+class _Kept:
+    t: float
+    image: np.ndarray
+    view: PinholeView
+
+
+def pinhole_view(camera: CameraModel, pose: Pose) -> PinholeView:
+    """The pinhole view of riskland's camera at a pose (NED, the ground plane z = 0)."""
+    return PinholeView.from_ned(camera.K, camera.rotation_world_from_camera(pose), pose.north_m, pose.east_m, pose.down_m)
+
+
+class HeightCue:
+    def __init__(self, config: HeightConfig, camera: CameraModel) -> None:
+        self.config = config
+        self.camera = camera
+        self.estimator = ParallaxEstimator(
+            ParallaxParams(
+                work_width_px=config.work_width_px, flow_sigma_px=config.flow_sigma_px, max_sigma_m=config.max_sigma_m,
+                max_ground_offset_m=config.max_ground_offset_m, sweep_heights_m=config.sweep_heights_m,
+            )
+        )
+        scale = min(1.0, config.work_width_px / camera.width_px)
+        self._size = (max(8, round(camera.width_px * scale)), max(8, round(camera.height_px * scale)))
+        self._kept: deque[_Kept] = deque()
+
+    def update(self, image: np.ndarray, pose: Pose, t: float) -> HeightEstimate:
+        """This frame's heights (unknown while no earlier frame is kept); the frame is kept."""
+        grey = cv2.resize(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image, self._size, interpolation=cv2.INTER_AREA)
+        view = pinhole_view(self.camera, pose).scaled(self._size[0] / image.shape[1], self._size[1] / image.shape[0])
+        while self._kept and (t - self._kept[0].t > self.config.history_s or self._kept[0].t >= t):
+            self._kept.popleft()
+        earlier = self._earlier(view)
+        self._kept.append(_Kept(t, grey, view))
+        if earlier is None:
+            return HeightEstimate.unknown(image.shape[:2])
+        estimate = self.estimator.estimate(grey, view, earlier.image, earlier.view)
+        if estimate.height_m.shape != image.shape[:2]:
+            size = (image.shape[1], image.shape[0])
+            estimate = HeightEstimate(
+                cv2.resize(estimate.height_m, size, interpolation=cv2.INTER_NEAREST), cv2.resize(estimate.sigma_m, size, interpolation=cv2.INTER_NEAREST),
+                estimate.baseline_m, estimate.ground_offset_m,
+            )
+        return estimate
+
+    def _earlier(self, view: PinholeView) -> _Kept | None:
+        if not self._kept:
+            return None
+        baselines = [float(np.linalg.norm(k.view.centre_m - view.centre_m)) for k in self._kept]
+        far_enough = [i for i, b in enumerate(baselines) if b >= self.config.min_baseline_m]
+        return self._kept[far_enough[-1] if far_enough else int(np.argmax(baselines))]
+
+
+def height_risk(risk: np.ndarray, estimate: HeightEstimate, config: HeightConfig, high_level: int, gsd_m: float) -> np.ndarray:
+    """The network's risk with what stands up, and the steps, raised to at least `high_level`.
+    Unknown heights and pixels with no ground (UNKNOWN) are left as they were."""
+    height = estimate.height_m
+    known = np.isfinite(height)
+    if not known.any():
+        return risk
+    k = max(3, 2 * int(round(config.step_window_m / max(gsd_m, 1e-6) / 2)) + 1)
+    kernel = np.ones((k, k), np.uint8)
+    top = cv2.dilate(np.where(known, height, -np.inf).astype(np.float32), kernel)
+    bottom = cv2.erode(np.where(known, height, np.inf).astype(np.float32), kernel)
+    with np.errstate(invalid="ignore", over="ignore"):
+        stands = known & ((height >= config.elevated_m) | (top - bottom > config.step_m))
+    raise_to = stands & (risk != UNKNOWN) & (risk < high_level)
+    if not raise_to.any():
+        return risk
+    out = risk.copy()
+    out[raise_to] = high_level
+    return out
