@@ -63,10 +63,19 @@ class ParallaxParams:
     max_sigma_m: float = 0.5  # heights less certain than this are unknown
     max_epipolar_px: float = 1.5  # flow further than this off the epipolar line is unknown
     max_roundtrip_px: float = 1.0  # forward then backward flow must come back within this
+    # "roundtrip" runs the flow backwards too; "photometric" (half the cost) only asks that the
+    # pixel the flow points at looks like this one, within max_photometric grey levels.
+    consistency: str = "roundtrip"
+    max_photometric: float = 12.0
+    flow_preset: int = cv2.DISOPTICAL_FLOW_PRESET_FAST
     # The planes the earlier frame is warped through before the flow: one at the ground for the
     # few pixels of parallax a lander's own motion gives; more where the parallax is large
     # (crowns 10-15 m up seen 13 m apart move 50-100 px at 640 px wide).
     sweep_heights_m: tuple[float, ...] = (0.0,)
+    # A crown whose true match lies outside the earlier frame still finds a consistent wrong
+    # match near the ground there. Pixels that a point this high would take out of the earlier
+    # frame are left unknown (None: no guard). On Brighton's pairs 8 m halves crowns read flat.
+    visible_height_m: float | None = None
     fit_ground: bool = True
     max_ground_offset_m: float = 3.0  # the fitted ground stays within this of the poses' plane
     ground_band_m: float = 0.75  # how far from the fitted plane a pixel still counts as its ground
@@ -117,7 +126,8 @@ def _grey(image: np.ndarray) -> np.ndarray:
 
 
 def _apply(H: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Homogeneous H·(x, y, 1), component-wise."""
+    """Homogeneous H·(x, y, 1), component-wise, in float32 like the pixel grids."""
+    H = H.astype(np.float32)
     return (H[0, 0] * x + H[0, 1] * y + H[0, 2], H[1, 0] * x + H[1, 1] * y + H[1, 2], H[2, 0] * x + H[2, 1] * y + H[2, 2])
 
 
@@ -126,7 +136,7 @@ class ParallaxEstimator:
 
     def __init__(self, params: ParallaxParams = ParallaxParams()) -> None:
         self.params = params
-        self._flow = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST)
+        self._flow = cv2.DISOpticalFlow_create(params.flow_preset)
         self._grids: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
     def _grid(self, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
@@ -152,16 +162,24 @@ class ParallaxEstimator:
         height = np.full((h, w), np.nan, np.float32)
         sigma = np.full((h, w), np.inf, np.float32)
         best = np.full((h, w), np.inf, np.float32)
+        visible = np.ones((h, w), bool)
+        if p.visible_height_m is not None:
+            vx_, vy_, vz_ = _apply(plane_and_parallax(now_s, then_s, p.visible_height_m)[0], x, y)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                visible = (vz_ > 0) & (vx_ / vz_ >= 0) & (vx_ / vz_ <= w - 1) & (vy_ / vz_ >= 0) & (vy_ / vz_ <= h - 1)
         for level_m in p.sweep_heights_m:
             # Warped through the plane at this level, what stands near it moves little: the
             # flow stays small and accurate, and the pixel keeps the level that undoes it best.
             Hs = H0 if level_m == 0.0 else plane_and_parallax(now_s, then_s, level_m)[0]
             warped = cv2.warpPerspective(b, Hs, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
             forward = self._flow.calc(a, warped, None)
-            backward = self._flow.calc(warped, a, None)
             xf, yf = x + forward[..., 0], y + forward[..., 1]
-            back = cv2.remap(backward, xf, yf, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(1e6, 1e6))
-            roundtrip = np.hypot(forward[..., 0] + back[..., 0], forward[..., 1] + back[..., 1])
+            if p.consistency == "roundtrip":
+                back = cv2.remap(self._flow.calc(warped, a, None), xf, yf, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(1e6, 1e6))
+                roundtrip = np.hypot(forward[..., 0] + back[..., 0], forward[..., 1] + back[..., 1])
+            else:  # scaled so that max_photometric grey levels weigh as max_roundtrip_px
+                seen = cv2.remap(warped, xf, yf, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+                roundtrip = cv2.absdiff(a, seen).astype(np.float32) * np.float32(p.max_roundtrip_px / p.max_photometric)
             mx, my, mz = _apply(Hs, xf, yf)
             with np.errstate(divide="ignore", invalid="ignore"):
                 mx, my = mx / mz, my / mz
@@ -175,7 +193,7 @@ class ParallaxEstimator:
                 level_sigma = p.flow_sigma_px / px_per_m
                 in_then = (mz > 0) & (mx >= 0) & (mx <= w - 1) & (my >= 0) & (my <= h - 1)
                 good = in_then & (level_sigma <= p.max_sigma_m) & (off_line <= p.max_epipolar_px) & (roundtrip <= p.max_roundtrip_px)
-            take = good & (roundtrip < best)
+            take = good & visible & (roundtrip < best)
             height[take], sigma[take], best[take] = level_h[take], level_sigma[take], roundtrip[take]
 
         offset = 0.0
