@@ -144,3 +144,22 @@ def test_heights_round_trip_through_a_saved_scene(tmp_path) -> None:
     assert loaded.heights_m is not None
     np.testing.assert_allclose(loaded.heights_m, scene.heights_m, atol=0.005)
     assert math.isclose(loaded.surface_height_m(3.0, 4.0), BOX_M, abs_tol=0.01)
+
+
+def test_scene_heights_gives_a_labelled_scene_roofs_and_crowns_and_points_at_its_data(tmp_path) -> None:
+    from riskland.cli import main
+
+    labels = np.full((200, 300), int(Cls.PAVED), np.uint8)
+    labels[20:80, 30:120] = Cls.BUILDING
+    labels[120:180, 150:250] = Cls.TREE
+    scene = Scene("campus", np.zeros((200, 300, 3), np.uint8), 0.1, labels)
+    manifest = scene.save(tmp_path / "data")
+    assert main(["scene-heights", str(manifest), "--out", str(tmp_path / "out")]) == 0
+    loaded = load_scene(tmp_path / "out" / "campus.toml")
+    assert loaded.heights_m is not None
+    roof = loaded.heights_m[20:80, 30:120]
+    assert roof.min() == roof.max() and 4.0 <= roof.min() <= 15.0  # one flat roof
+    crown = loaded.heights_m[120:180, 150:250]
+    assert crown[30, 50] > 5.0 - 0.01 and crown[0, 50] < crown[30, 50] / 2  # rises from its edge to its top
+    assert (loaded.heights_m[labels == Cls.PAVED] == 0).all()
+    np.testing.assert_array_equal(loaded.labels, labels)

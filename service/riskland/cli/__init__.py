@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from riskland import __version__
-from riskland.cli import evaluation, landing, perception, service
+from riskland.cli import evaluation, heights, landing, perception, service
 from riskland.errors import RisklandError
 
 # The order `riskland --help` lists them in.
@@ -18,7 +18,7 @@ _COMMANDS = (
     landing.add_bench, landing.add_demo,
     perception.add_segment, perception.add_export, perception.add_train, perception.add_pretrain, perception.add_pseudo_label, evaluation.add_evaluate,
     service.add_serve, landing.add_trials, service.add_replay, service.add_install_service, service.add_sim_vehicle, service.add_trigger,
-    service.add_config, service.add_states,
+    service.add_config, service.add_states, landing.add_scene_heights, heights.add_heights, heights.add_heights_eval,
 )
 
 

@@ -75,13 +75,15 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     from riskland.evaluation.demo import run_demo
     from riskland.emulation.scene import load_scene
-    from riskland.emulation.synthetic import generate_scene
+    from riskland.emulation.synthetic import SyntheticSpec, generate_scene
     from riskland.geometry import Pose
     from riskland.emulation.segmenters import open_segmenter
 
     config = load_config(args.config)
     perception = _chosen_perception(config, args.oracle, args.model)
-    scene = load_scene(args.scene) if args.scene else generate_scene(args.seed)
+    scene = load_scene(args.scene) if args.scene else generate_scene(args.seed, SyntheticSpec(heights=args.heights))
+    if args.height_cue:
+        config = dataclasses.replace(config, height=dataclasses.replace(config.height, enabled=True))
     if scene.labels is None and perception.segmenter == "oracle":
         raise RisklandError(f"scene {scene.name!r} has no labels for the oracle to read: give it a labels image, or use the network")
     if args.static:
@@ -118,6 +120,8 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
     demo.add_argument("--start", type=float, nargs=3, default=(0.0, 0.0, 40.0), metavar=("X", "Y", "ALT"),
                       help="start north and east of the scene centre, and altitude, in metres (default 0 0 40)")
     demo.add_argument("--static", action="store_true", help="freeze the scene at t = 0")
+    demo.add_argument("--heights", action="store_true", help="the built-in scene stands up: roofs, crowns and parked cars have heights (2.5D)")
+    demo.add_argument("--height-cue", action="store_true", help="read height from motion and make what stands up high risk (height.enabled)")
     demo.add_argument("--baseline", action="store_true", help="fly the uncontrolled baseline (random spot) instead")
     demo.add_argument("--model", help="segment with this network file (default: the shipped models/riskland-unet.onnx)")
     demo.add_argument("--oracle", action="store_true", help="read the scene's labels instead of segmenting (the upper bound)")
@@ -146,7 +150,7 @@ def add_trials(sub: argparse._SubParsersAction) -> None:
     from riskland.evaluation import TRUTHS, default_jobs
 
     trials = sub.add_parser("trials", help="the paper's landing benchmark: SU/SC/DU/DC over scenes, judged by their labels or a metric camera")
-    trials.add_argument("scenes", nargs="+", metavar="SCENE", help="scene manifests or folders, or builtin[:SEED] (the synthetic block)")
+    trials.add_argument("scenes", nargs="+", metavar="SCENE", help="scene manifests or folders, builtin[:SEED] (the synthetic block) or builtin-heights[:SEED] (the same block standing up)")
     trials.add_argument("--configs", default="SU,SC,DU,DC", help="configurations to fly (default SU,SC,DU,DC)")
     trials.add_argument("--trials", type=int, default=100, help="random starts per scene, shared by its configurations (default 100)")
     trials.add_argument("--seed", type=int, default=0, help="seed of the starts and the flights (default 0)")
@@ -164,3 +168,23 @@ def add_trials(sub: argparse._SubParsersAction) -> None:
     trials.add_argument("--out", default="riskland-trials", help="output folder (default ./riskland-trials)")
     trials.add_argument("--config", help="TOML configuration (default: built-in defaults)")
     trials.set_defaults(func=_cmd_trials)
+
+
+def _cmd_scene_heights(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from riskland.emulation.heights import write_scene_with_heights
+
+    for manifest in args.scenes:
+        print(write_scene_with_heights(Path(manifest), Path(args.out), args.seed))
+    return 0
+
+
+def add_scene_heights(sub: argparse._SubParsersAction) -> None:
+    heights = sub.add_parser(
+        "scene-heights", help="give labelled scenes heights from their labels (roofs, crowns), written locally beside a manifest that points at the data"
+    )
+    heights.add_argument("scenes", nargs="+", metavar="SCENE", help="scene manifests with labels (e.g. scenes/stanford/*.toml)")
+    heights.add_argument("--out", default="scenes-2.5d", help="where the heights PNGs and the new manifests go (default ./scenes-2.5d, ignored by git)")
+    heights.add_argument("--seed", type=int, default=0, help="seed of the roof and crown heights (default 0)")
+    heights.set_defaults(func=_cmd_scene_heights)

@@ -9,7 +9,9 @@ Agents (people, moving cars) stay on the ground: they are drawn over the rendere
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -43,3 +45,29 @@ def heights_from_labels(labels: np.ndarray, metres_per_pixel: float, seed: int |
     inward = cv2.distanceTransform(trees, cv2.DIST_L2, 5) * metres_per_pixel / rule.crown_edge_m
     dome = np.sqrt(1.0 - (1.0 - np.minimum(inward, 1.0)) ** 2)
     return np.where(crown_ids > 0, top_lut[crown_ids] * dome, heights).astype(np.float32)
+
+
+def write_scene_with_heights(manifest: Path, out_dir: Path, seed: int = 0, rule: HeightRule = HeightRule()) -> Path:
+    """A copy of a labelled scene's manifest that also carries heights from its labels: the
+    heights PNG and the manifest are written to `out_dir` (the data stays where it is: the copy
+    points at it), and the new manifest's path is returned."""
+    from riskland.config import read_toml
+    from riskland.emulation.scene import HEIGHT_UNIT_M, SceneError, heights_to_png, load_scene
+
+    scene = load_scene(manifest)
+    if scene.labels is None:
+        raise SceneError(f"{manifest}: no labels to derive heights from")
+    data = read_toml(manifest, "scene manifest", SceneError)
+    base = manifest.resolve().parent
+    out_dir.mkdir(parents=True, exist_ok=True)
+    heights_path = out_dir / f"{scene.name}-heights.png"
+    cv2.imwrite(str(heights_path), heights_to_png(heights_from_labels(scene.labels, scene.metres_per_pixel, seed, rule)))
+    lines = [f"# {manifest.name} with heights from its labels (riskland scene-heights; {HEIGHT_UNIT_M * 100:.0f} cm units)"]
+    for key, value in data.items():
+        if key in ("background", "labels", "agents", "srt"):
+            value = str((base / value).resolve())
+        lines.append(f"{key} = {json.dumps(value)}")
+    lines.append(f"heights = {json.dumps(str(heights_path.resolve()))}")
+    out = out_dir / f"{scene.name}.toml"
+    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return out

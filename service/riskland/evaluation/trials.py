@@ -34,7 +34,7 @@ from riskland.control.lander import Event, State
 from riskland.emulation.loop import FlightConfig, FlightStep, fly_landing
 from riskland.emulation.scene import Scene, load_scene
 from riskland.emulation.scene_camera import SceneCamera
-from riskland.emulation.synthetic import generate_scene
+from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 from riskland.errors import RisklandError
 from riskland.evaluation import TRUTHS, truth_for
 from riskland.evaluation.examples import ExampleLanding, example_landing
@@ -62,12 +62,14 @@ class Trial:
 
 
 def open_trial_scene(name: str) -> Scene:
-    """`builtin` or `builtin:SEED` (the synthetic block), or a scene manifest or folder."""
-    if name == "builtin" or name.startswith("builtin:"):
-        seed = name.partition(":")[2] or "0"
+    """`builtin` or `builtin:SEED` (the synthetic block), `builtin-heights[:SEED]` (the same block
+    standing up: 2.5D), or a scene manifest or folder."""
+    kind, _, seed = name.partition(":")
+    if kind in ("builtin", "builtin-heights"):
+        seed = seed or "0"
         if not seed.isdigit():
-            raise RisklandError(f"scene {name!r}: builtin:SEED needs a whole number, got {seed!r}")
-        return generate_scene(int(seed))
+            raise RisklandError(f"scene {name!r}: {kind}:SEED needs a whole number, got {seed!r}")
+        return generate_scene(int(seed), SyntheticSpec(heights=kind == "builtin-heights"))
     return load_scene(Path(name))
 
 
