@@ -100,6 +100,41 @@ def run_emulation_bench(config: Config, landings: int, seed: int = 0, progress: 
     }
 
 
+def run_height_bench(config: Config, frames: int, seed: int = 0, progress: bool = True) -> dict[str, object]:
+    """The 2.5D scene camera and the height cue, per frame, along the bench's flight path over
+    the synthetic block standing up (the height cue's own parameters, enabled or not)."""
+    import time
+
+    from riskland.emulation.scene_camera import SceneCamera
+    from riskland.emulation.synthetic import SyntheticSpec, generate_scene
+    from riskland.perception.height_cue import HeightCue, height_risk
+
+    camera = CameraModel.from_config(config.camera)
+    scene_camera = SceneCamera(generate_scene(seed, SyntheticSpec(heights=True)), camera)
+    cue = HeightCue(config.height, camera)
+    render_ms, cue_ms, known = [], [], []
+    for i in tqdm(range(frames), desc="height bench", unit="frame", disable=not progress, leave=False):
+        pose = flight_pose(i, frames, end_alt_m=10.0)
+        t0 = time.perf_counter()
+        view = scene_camera.render(pose, i / 15.0)
+        t1 = time.perf_counter()
+        estimate = cue.update(view.image, pose, i / 15.0)
+        height_risk(np.zeros(view.image.shape[:2], np.uint8), estimate, config.height, config.risk.high_level, camera.gsd_m(pose.altitude_m))
+        t2 = time.perf_counter()
+        render_ms.append((t1 - t0) * 1e3)
+        cue_ms.append((t2 - t1) * 1e3)
+        known.append(estimate.known_share)
+    return {
+        "render_2_5d_ms_median": round(float(np.median(render_ms)), 3),
+        "render_2_5d_ms_p95": round(float(np.percentile(render_ms, 95)), 3),
+        "height_cue_ms_median": round(float(np.median(cue_ms)), 3),
+        "height_cue_ms_p95": round(float(np.percentile(cue_ms, 95)), 3),
+        "height_known_share_median": round(float(np.median(known)), 3),
+        "work_width_px": config.height.work_width_px,
+        "sweep_heights_m": list(config.height.sweep_heights_m),
+    }
+
+
 def run_segment_bench(model_path: str | None, frames: int, threads: int, progress: bool = True) -> dict[str, object]:
     """Frame in, risk image out, at the camera's resolution; and the network alone per batch.
 
@@ -166,6 +201,7 @@ def bench_report(
     segment = run_segment_bench(model_path, min(frames, 200), threads, progress)
     report["segment_ms_median"] = segment.pop("segment_ms_median")
     report["segmentation"] = segment
+    report["heights"] = run_height_bench(config, min(frames, 150), seed, progress)
     if landings:
         report["emulation"] = run_emulation_bench(config, landings, seed, progress)
     return report
@@ -187,6 +223,13 @@ def format_report(report: dict[str, object]) -> str:
         f"segmentation, {w}×{h} frame in, risk image out (net input {seg['input_hw'][1]}×{seg['input_hw'][0]}; weights: {seg['weights']})",  # type: ignore[index]
         f"  median {report['segment_ms_median']:.2f} ms   p95 {seg['segment_ms_p95']:.2f} ms   network per frame by batch: "  # type: ignore[index]
         + ", ".join(f"{b}: {ms:.2f} ms" for b, ms in seg["network_ms_per_frame_by_batch"].items()),  # type: ignore[index]
+    ]
+    hb = report["heights"]
+    lines += [
+        "",
+        f"2.5D (the synthetic block standing up; height cue at {hb['work_width_px']} px, planes {hb['sweep_heights_m']} m)",  # type: ignore[index]
+        f"  scene camera   median {hb['render_2_5d_ms_median']:.2f} ms   p95 {hb['render_2_5d_ms_p95']:.2f} ms",  # type: ignore[index]
+        f"  height cue     median {hb['height_cue_ms_median']:.2f} ms   p95 {hb['height_cue_ms_p95']:.2f} ms   share of pixels with a height {hb['height_known_share_median']:.2f}",  # type: ignore[index]
     ]
     emulation = report.get("emulation")
     if emulation:

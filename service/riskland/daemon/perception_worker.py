@@ -20,6 +20,8 @@ from riskland.control.lander import CONTROLLING, RiskFrame, State
 from riskland.daemon.standby import TriggerHandler
 from riskland.daemon.timing import sleep_or_wake
 from riskland.emulation.segmenters import Segmenter
+from riskland.geometry import CameraModel
+from riskland.perception.height_cue import HeightCue
 from riskland.telemetry import Telemetry
 from riskland.vehicle.telemetry import PoseHistory, TelemetryTracker
 
@@ -52,6 +54,8 @@ class PerceptionWorker:
         self.config, self.tracker, self.triggers, self.source, self.segmenter = config, tracker, triggers, source, segmenter
         self.state, self.frames, self.clock = state, frames, clock
         self._inference = ThreadPoolExecutor(max_workers=1, thread_name_prefix="riskland-inference")
+        # Height from motion runs in the same worker thread, on the same frames and poses.
+        self._height = HeightCue(config.height, CameraModel.from_config(config.camera)) if config.height.enabled else None
 
     def warm(self, now: float) -> bool:
         """Whether to fill the memory now, in STANDBY: only while the vehicle could be taken over."""
@@ -88,7 +92,10 @@ class PerceptionWorker:
         view = self.source.grab(t, history.pose_at)
         if view is None:
             return None
-        return RiskFrame(view.t, self.segmenter.risk(view), view.pose), view.image
+        risk = self.segmenter.risk(view)
+        if self._height is not None:
+            risk, _ = self._height.raise_risk(risk, view.image, view.pose, view.t, self.config.risk.high_level)
+        return RiskFrame(view.t, risk, view.pose), view.image
 
     def close(self) -> None:
         self._inference.shutdown(wait=False, cancel_futures=True)

@@ -26,7 +26,7 @@ from riskland.emulation.truth import touchdown_truth
 from riskland.emulation.vehicle import EmulatedVehicle
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import load_risk_table, risk_lut
-from riskland.perception.height_cue import HeightCue, height_risk
+from riskland.perception.height_cue import HeightCue
 from riskland.perception.parallax import HeightEstimate
 
 
@@ -121,8 +121,7 @@ def fly_landing(
             risk = segmenter.risk(view)
             seen_from = telemetry.pose()
             if height_cue is not None:
-                heights = height_cue.update(view.image, seen_from, t)
-                risk = height_risk(risk, heights, config.height, config.risk.high_level, camera.gsd_m(max(seen_from.altitude_m, 1.0)))
+                risk, heights = height_cue.raise_risk(risk, view.image, seen_from, t, config.risk.high_level)
             frame = RiskFrame(t, risk, seen_from)
             frames += 1
         decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0)))

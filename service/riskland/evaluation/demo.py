@@ -53,7 +53,8 @@ def run_demo(
         target = d.target_ne
         distance = math.dist(target, step.pose.ground_xy) if target is not None else None
         if step.view is not None:
-            video.write(pad_to_16(annotate(step.view.image, step.risk, d, camera, step.pose, config.stabilizer.tau_m)))
+            heights = step.heights.height_m if step.heights is not None else None
+            video.write(pad_to_16(annotate(step.view.image, step.risk, d, camera, step.pose, config.stabilizer.tau_m, None, heights, config.height.elevated_m)))
         if progress and (round(step.t * flight.rate_hz) % 15 == 0):
             bar.n = step.t
             bar.set_postfix_str(f"{d.state.value:<9} alt {step.pose.altitude_m:5.1f} m  to target {distance if distance is not None else float('nan'):5.1f} m")

@@ -70,6 +70,11 @@ class HeightCue:
             )
         return estimate
 
+    def raise_risk(self, risk: np.ndarray, image: np.ndarray, pose: Pose, t: float, high_level: int) -> tuple[np.ndarray, HeightEstimate]:
+        """`update`, then the network's risk with what stands up raised (`height_risk`)."""
+        estimate = self.update(image, pose, t)
+        return height_risk(risk, estimate, self.config, high_level, self.camera.gsd_m(max(pose.altitude_m, 1.0))), estimate
+
     def _earlier(self, view: PinholeView) -> _Kept | None:
         if not self._kept:
             return None

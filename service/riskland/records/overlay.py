@@ -2,7 +2,9 @@
 
 The camera view with the risk tinted over it, p* in blue (next-best spots as small blue
 rings), p̄ in green, the point below the vehicle in red and the τ circle in yellow, above a
-status strip with the time, state, altitude and distance to the target.
+status strip with the time, state, altitude and distance to the target. Where the height cue
+runs, what it reads as standing up is outlined in magenta, and the strip says how much of the
+frame has a height.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from riskland.risk.stabilizer import tau_px
 
 # BGR per risk level 0..4: green, yellow-green, yellow, orange, red.
 RISK_BGR = np.array([(60, 180, 60), (40, 210, 170), (0, 220, 255), (0, 140, 255), (30, 30, 230)], np.uint8)
-BLUE, GREEN, RED, YELLOW, WHITE = (255, 80, 0), (0, 220, 0), (0, 0, 255), (0, 255, 255), (255, 255, 255)
+BLUE, GREEN, RED, YELLOW, WHITE, MAGENTA = (255, 80, 0), (0, 220, 0), (0, 0, 255), (0, 255, 255), (255, 255, 255), (255, 0, 255)
 STRIP_PX = 40
 
 
@@ -47,10 +49,17 @@ def draw_decision(
     target_m: float | None = None,
     tau_m: float = 1.0,
     elapsed_s: float | None = None,
+    heights_m: np.ndarray | None = None,
+    elevated_m: float = 1.0,
 ) -> np.ndarray:
     """The annotated frame, `STRIP_PX` taller than the camera image; its clock reads
     `elapsed_s` when given (time since the trigger), the decision's own time otherwise."""
     frame = tint_risk(image, risk) if risk is not None else image.copy()
+    if heights_m is not None:
+        with np.errstate(invalid="ignore"):
+            standing = (heights_m >= elevated_m).astype(np.uint8)
+        contours, _ = cv2.findContours(standing, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        cv2.drawContours(frame, contours, -1, MAGENTA, max(1, camera.width_px // 320), cv2.LINE_AA)
     nadir = _point(camera.ground_to_image(pose, pose.ground_xy))
     scale = max(1, camera.width_px // 320)
     assessment = decision.frame
@@ -76,12 +85,17 @@ def draw_decision(
         text += f"   to target {target_m:5.1f} m"
     if assessment is not None:
         text += f"   consistent {assessment.consistency}"
+    if heights_m is not None:
+        text += f"   height known {np.isfinite(heights_m).mean():4.0%}"
     cv2.putText(strip, text, (8, 26), cv2.FONT_HERSHEY_SIMPLEX, 0.5, WHITE, 1, cv2.LINE_AA)
     return np.vstack([frame, strip])
 
 
-def annotate(image: np.ndarray, risk: np.ndarray | None, decision: LanderDecision, camera: CameraModel, pose: Pose, tau_m: float, elapsed_s: float | None = None) -> np.ndarray:
+def annotate(
+    image: np.ndarray, risk: np.ndarray | None, decision: LanderDecision, camera: CameraModel, pose: Pose, tau_m: float,
+    elapsed_s: float | None = None, heights_m: np.ndarray | None = None, elevated_m: float = 1.0,
+) -> np.ndarray:
     """`draw_decision` with the distance from the pose to the decision's target."""
     target = decision.target_ne
     distance = math.dist(target, pose.ground_xy) if target is not None else None
-    return draw_decision(image, risk, decision, camera, pose, distance, tau_m, elapsed_s)
+    return draw_decision(image, risk, decision, camera, pose, distance, tau_m, elapsed_s, heights_m, elevated_m)
