@@ -73,7 +73,7 @@ def test_an_unknown_height_changes_no_risk(seed: int, unknown_share: float) -> N
     risk = rng.choice(np.array([0, 1, 2, 3, 4, UNKNOWN], np.uint8), size=(40, 60))
     height = rng.choice([0.0, 0.3, 2.5, 8.0], size=risk.shape)
     height[rng.random(risk.shape) < unknown_share] = np.nan
-    config = HeightConfig()
+    config = HeightConfig(min_width_m=0.0)
     out = height_risk(risk, _estimate(height), config, 3, 0.08)
     unknown = np.isnan(height)
     np.testing.assert_array_equal(out[unknown], risk[unknown])
@@ -84,10 +84,19 @@ def test_an_unknown_height_changes_no_risk(seed: int, unknown_share: float) -> N
     assert height_risk(risk, _estimate(np.full(risk.shape, np.nan)), config, 3, 0.08) is risk
 
 
+def test_a_speck_that_stands_up_is_taken_for_noise_and_a_wide_one_is_raised() -> None:
+    height = np.zeros((60, 80))
+    height[10, 10] = 5.0  # one pixel: 0.1 m
+    height[30:50, 40:70] = 5.0  # 2 m × 3 m
+    out = height_risk(np.zeros(height.shape, np.uint8), _estimate(height), HeightConfig(min_width_m=0.8), 3, 0.1)
+    assert out[10, 10] == 0
+    assert (out[32:48, 42:68] == 3).all()
+
+
 def test_a_step_is_high_risk_and_level_ground_beside_it_not() -> None:
     height = np.zeros((40, 60))
     height[:, 30:] = 0.6  # a kerb-high step, under the elevated threshold
-    out = height_risk(np.zeros((40, 60), np.uint8), _estimate(height), HeightConfig(step_m=0.5, step_window_m=0.4), 3, 0.1)
+    out = height_risk(np.zeros((40, 60), np.uint8), _estimate(height), HeightConfig(step_m=0.5, step_window_m=0.4, min_width_m=0.0), 3, 0.1)
     assert (out[:, 28:32] == 3).all()
     assert (out[:, :25] == 0).all() and (out[:, 35:] == 0).all()
 
@@ -132,3 +141,14 @@ def test_with_height_a_landing_beside_a_tall_building_does_not_end_on_its_roof(t
     assert scene.surface_height_m(*run.touchdown_ne) == 0.0
     truth = touchdown_truth(scene, run.time_s or 0.0, run.touchdown_ne, risk_lut(load_risk_table()), 3)
     assert truth.nearest_hazard_m is None or truth.nearest_hazard_m > 0.5
+
+
+def test_heights_come_every_few_frames_and_every_frame_is_kept_for_the_parallax() -> None:
+    scene = box_scene()
+    camera = SceneCamera(scene, CAMERA)
+    cue = HeightCue(HeightConfig(every_frames=2), CAMERA)
+    known = []
+    for i in range(5):
+        pose = Pose.at(-5.0 + 2.5 * i, 1.0, 30.0, 0.3)
+        known.append(cue.update(camera.render(pose, i / 15).image, pose, i / 15).known_share > 0.3)
+    assert known == [False, True, False, True, False]  # the first has no earlier frame

@@ -7,6 +7,7 @@ import math
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from riskland.emulation.agents import AgentTracks
 from riskland.emulation.dynamics import DynamicsConfig
@@ -22,10 +23,19 @@ from scenes25d import BOX_M, MPP, box_scene, project
 CAMERA = CameraModel(320, 180)
 
 
-@pytest.mark.parametrize("pose", [Pose.at(0.0, 0.0, 30.0), Pose.at(-2.0, 1.0, 22.0, 0.7), Pose(1.0, -3.0, -40.0, 0.08, -0.05, -1.2)])
-def test_every_pixel_lies_within_a_pixel_of_the_projection_of_the_point_it_shows(pose: Pose) -> None:
-    scene = box_scene()
-    hits = Relief(scene.heights_m, scene.grid).cast(CAMERA, pose)
+SCENE = box_scene()
+RELIEF = Relief(SCENE.heights_m, SCENE.grid)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.floats(-6.0, 6.0), st.floats(-6.0, 6.0), st.floats(15.0, 45.0),
+    st.floats(-0.12, 0.12), st.floats(-0.12, 0.12), st.floats(-math.pi, math.pi),
+)
+def test_every_pixel_lies_within_a_pixel_of_the_projection_of_the_point_it_shows(north, east, altitude, roll, pitch, yaw) -> None:
+    pose = Pose(north, east, -altitude, roll, pitch, yaw)
+    scene = SCENE
+    hits = RELIEF.cast(CAMERA, pose)
     assert hits is not None
     ne = scene.grid.to_ground(np.stack([hits.map_col, hits.map_row], axis=-1))
     uv = project(CAMERA, pose, ne, hits.height_m)
@@ -33,7 +43,7 @@ def test_every_pixel_lies_within_a_pixel_of_the_projection_of_the_point_it_shows
     error = np.hypot(uv[..., 0] - u, uv[..., 1] - v)
     on_top = np.isclose(hits.height_m, BOX_M)
     on_ground = hits.height_m == 0.0
-    assert on_top.sum() > 500 and on_ground.sum() > 10000
+    assert on_top.sum() > 100 and on_ground.sum() > 10000
     assert error[on_top].max() <= 1.0 and error[on_ground].max() <= 1.0
     # The rest are the walls that face the camera, shown at their roof's edge.
     assert (~on_top & ~on_ground).mean() < 0.05

@@ -252,12 +252,17 @@ class HeightConfig:
         "Unknown height (too short a baseline, no texture) changes nothing.",
     )
     work_width_px: int = param(640, "Frames are resized to this width for the flow: its cost and its resolution.", lo=64, hi=4096)
+    every_frames: int = param(
+        2, "Heights are estimated on every this many frames (each is kept for the parallax): the memory keeps what stood up between them.", lo=1, hi=100
+    )
     history_s: float = param(3.0, "How far back an earlier frame may be taken from for the parallax.", lo=0.1, hi=30.0)
     min_baseline_m: float = param(
         1.5, "The earlier frame is the latest at least this far from the camera now (else the farthest kept).", lo=0.0, hi=100.0
     )
     sweep_heights_m: tuple[float, ...] = param(
-        (0.0, 6.0), "The planes the earlier frame is warped through before the flow (metres): a roof near one of them moves little, so its flow holds."
+        (0.0,),
+        "The planes the earlier frame is warped through before the flow (metres): what stands near one moves little, so its flow holds. "
+        "One flow per plane; (0, 6) gains a few points on tall roofs at twice the cost.",
     )
     max_sigma_m: float = param(0.5, "Heights less certain than this (one standard deviation) are unknown.", lo=0.01, hi=10.0)
     flow_sigma_px: float = param(0.35, "The flow's noise at the working size, from which each height's certainty follows.", lo=0.01, hi=10.0)
@@ -266,6 +271,9 @@ class HeightConfig:
         0.5, "Where the height changes by more than this within step_window_m, the ground is a step no vehicle stands on: high risk.", lo=0.05, hi=50.0
     )
     step_window_m: float = param(0.5, "The ground width over which step_m is measured.", lo=0.05, hi=10.0)
+    min_width_m: float = param(
+        0.8, "What stands up (or steps) narrower than this is taken for the flow's noise, not raised (0: keep every pixel).", lo=0.0, hi=20.0
+    )
     max_ground_offset_m: float = param(
         2.0,
         "The ground is fitted, not taken from the altitude; a fit further than this from the altitude's ground plane is refused "

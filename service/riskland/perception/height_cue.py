@@ -50,9 +50,11 @@ class HeightCue:
         scale = min(1.0, config.work_width_px / camera.width_px)
         self._size = (max(8, round(camera.width_px * scale)), max(8, round(camera.height_px * scale)))
         self._kept: deque[_Kept] = deque()
+        self._frames = 0
 
     def update(self, image: np.ndarray, pose: Pose, t: float) -> HeightEstimate:
-        """This frame's heights (unknown while no earlier frame is kept); the frame is kept."""
+        """This frame's heights (unknown while no earlier frame is kept, and on the frames between
+        every `every_frames`-th); the frame is kept."""
         grey = cv2.resize(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image, self._size, interpolation=cv2.INTER_AREA)
         view = pinhole_view(self.camera, pose).scaled(self._size[0] / image.shape[1], self._size[1] / image.shape[0])
         while self._kept and (t - self._kept[0].t > self.config.history_s or self._kept[0].t >= t):
@@ -60,6 +62,9 @@ class HeightCue:
         earlier = self._earlier(view)
         self._kept.append(_Kept(t, grey, view))
         if earlier is None:
+            return HeightEstimate.unknown(image.shape[:2])
+        self._frames += 1
+        if (self._frames - 1) % self.config.every_frames:
             return HeightEstimate.unknown(image.shape[:2])
         estimate = self.estimator.estimate(grey, view, earlier.image, earlier.view)
         if estimate.height_m.shape != image.shape[:2]:
@@ -83,20 +88,39 @@ class HeightCue:
         return self._kept[far_enough[-1] if far_enough else int(np.argmax(baselines))]
 
 
+_RULE_WIDTH_PX = 320  # the step and width rules run at this width, with kernels of at most _MAX_KERNEL_PX
+_MAX_KERNEL_PX = 15
+
+
+def _kernel_px(metres: float, gsd_m: float) -> int:
+    return int(min(max(round(metres / max(gsd_m, 1e-6)), 1), _MAX_KERNEL_PX))
+
+
 def height_risk(risk: np.ndarray, estimate: HeightEstimate, config: HeightConfig, high_level: int, gsd_m: float) -> np.ndarray:
     """The network's risk with what stands up, and the steps, raised to at least `high_level`.
     Unknown heights and pixels with no ground (UNKNOWN) are left as they were."""
-    height = estimate.height_m
-    known = np.isfinite(height)
-    if not known.any():
+    full = estimate.height_m
+    if not np.isfinite(full).any():
         return risk
-    k = max(3, 2 * int(round(config.step_window_m / max(gsd_m, 1e-6) / 2)) + 1)
+    # At a fixed working size and with bounded kernels: low down a metre is hundreds of pixels.
+    scale = min(1.0, _RULE_WIDTH_PX / full.shape[1])
+    height = cv2.resize(full, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST) if scale < 1.0 else full
+    gsd_m /= scale
+    known = np.isfinite(height)
+    k = _kernel_px(config.step_window_m, gsd_m) | 1
     kernel = np.ones((k, k), np.uint8)
     top = cv2.dilate(np.where(known, height, -np.inf).astype(np.float32), kernel)
     bottom = cv2.erode(np.where(known, height, np.inf).astype(np.float32), kernel)
     with np.errstate(invalid="ignore", over="ignore"):
-        stands = known & ((height >= config.elevated_m) | (top - bottom > config.step_m))
-    raise_to = stands & (risk != UNKNOWN) & (risk < high_level)
+        stands = (known & ((height >= config.elevated_m) | (top - bottom > config.step_m))).astype(np.uint8)
+    if config.min_width_m > 0:
+        # The memory keeps the maximum of every frame, so a speck of wrong flow, a few per cent
+        # of a frame, would pile up into a map with no ground left: what stands must be wide.
+        w = _kernel_px(config.min_width_m, gsd_m)
+        stands = cv2.morphologyEx(stands, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (w, w)))
+    if scale < 1.0:
+        stands = cv2.resize(stands, (full.shape[1], full.shape[0]), interpolation=cv2.INTER_NEAREST)
+    raise_to = stands.astype(bool) & (risk != UNKNOWN) & (risk < high_level)
     if not raise_to.any():
         return risk
     out = risk.copy()

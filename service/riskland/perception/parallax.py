@@ -194,7 +194,9 @@ class ParallaxEstimator:
                 in_then = (mz > 0) & (mx >= 0) & (mx <= w - 1) & (my >= 0) & (my <= h - 1)
                 good = in_then & (level_sigma <= p.max_sigma_m) & (off_line <= p.max_epipolar_px) & (roundtrip <= p.max_roundtrip_px)
             take = good & visible & (roundtrip < best)
-            height[take], sigma[take], best[take] = level_h[take], level_sigma[take], roundtrip[take]
+            np.copyto(height, level_h, where=take, casting="unsafe")
+            np.copyto(sigma, level_sigma, where=take, casting="unsafe")
+            np.copyto(best, roundtrip, where=take, casting="unsafe")
 
         offset = 0.0
         if p.fit_ground:
@@ -215,13 +217,15 @@ def _above_fitted_ground(height: np.ndarray, x: np.ndarray, y: np.ndarray, p: Pa
     hs, xs, ys = height[::step, ::step], x[::step, ::step], y[::step, ::step]
     k = np.isfinite(hs)
     hs, xs, ys = hs[k].astype(float), xs[k].astype(float), ys[k].astype(float)
-    coef = np.array([0.0, 0.0, float(np.percentile(hs, 25))])
+    quartile = len(hs) // 4
+    coef = np.array([0.0, 0.0, float(np.partition(hs, quartile)[quartile])])
     design = np.stack([xs, ys, np.ones_like(xs)], axis=1)
     for _ in range(4):
         inliers = np.abs(design @ coef - hs) < p.ground_band_m
         if inliers.sum() < 30:
             break
-        coef = np.linalg.lstsq(design[inliers], hs[inliers], rcond=None)[0]
+        d = design[inliers]
+        coef = np.linalg.solve(d.T @ d + 1e-9 * np.eye(3), d.T @ hs[inliers])
     plane = (coef[0] * x + coef[1] * y + coef[2]).astype(np.float32)
     mean = float(plane.mean())
     if abs(mean) > p.max_ground_offset_m:  # not the ground the poses allow: keep their plane
