@@ -191,3 +191,34 @@ async def test_in_standby_without_warming_the_worker_grabs_nothing() -> None:
         await task
     s.worker.close()
     assert s.source.grabs == [] and not s.frames.ready.is_set()
+
+
+def test_with_the_height_cue_what_stands_up_in_the_frames_parallax_is_high_risk() -> None:
+    from scenes25d import box_scene
+
+    from riskland.config import HeightConfig
+    from riskland.emulation.scene_camera import SceneCamera
+    from riskland.geometry import CameraModel
+    from riskland.perception.classes import Cls
+
+    scene = box_scene(half_ne_m=(4.0, 5.0))
+    camera = SceneCamera(scene, CameraModel())
+    s = Setup()
+    s.config = replace(s.config, height=HeightConfig(enabled=True))
+    s.worker.close()
+    s.worker = PerceptionWorker(s.config, s.tracker, s.triggers, s.source, s.segmenter, lambda: s.state, s.frames, lambda: NOW)  # type: ignore[arg-type]
+    try:
+        results = []
+        for i, north in enumerate((-1.5, 1.5)):  # 3 m apart, 30 m up: the box's roof stands 5 m
+            pose = Pose.at(north, 1.0, 30.0, 0.3)
+            view = camera.render(pose, NOW - 1.0 + i * 0.5)
+            s.source.view = view
+            s.segmenter.risk = lambda v: np.zeros(v.image.shape[:2], np.uint8)  # type: ignore[method-assign]
+            results.append(s.worker.perceive(NOW, s.tracker.latest(), History()))  # type: ignore[arg-type]
+        first, second = (r[0].risk for r in results)  # type: ignore[index]
+        assert (first == 0).all()  # one frame has no parallax: the network's risk stands
+        roof = view.labels == Cls.BUILDING
+        assert (second[roof] == s.config.risk.high_level).mean() > 0.6
+        assert (second[~roof] == 0).mean() > 0.9
+    finally:
+        s.worker.close()
