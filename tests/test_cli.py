@@ -28,6 +28,10 @@ def test_bench_json_reports_every_stage(capsys: pytest.CaptureFixture[str]) -> N
         assert 0 < report[stage]["median_ms"] <= report[stage]["p95_ms"]
     assert report["core_total_ms_median"] >= max(report[s]["median_ms"] for s in STAGES)
     assert report["frames"] == 200 and report["resolution_px"] == [640, 360]
+    heights = report["heights"]
+    assert 0 < heights["render_2_5d_ms_median"] <= heights["render_2_5d_ms_p95"]
+    assert 0 < heights["height_cue_ms_median"] <= heights["height_cue_ms_p95"]
+    assert 0 < heights["height_known_share_median"] <= 1  # the bench's path gives the cue a baseline
 
 
 def test_bench_refuses_too_few_frames(capsys: pytest.CaptureFixture[str]) -> None:

@@ -102,7 +102,9 @@ def run_emulation_bench(config: Config, landings: int, seed: int = 0, progress: 
 
 def run_height_bench(config: Config, frames: int, seed: int = 0, progress: bool = True) -> dict[str, object]:
     """The 2.5D scene camera and the height cue, per frame, along the bench's flight path over
-    the synthetic block standing up (the height cue's own parameters, enabled or not)."""
+    the synthetic block standing up (the height cue's own parameters, enabled or not, each frame
+    estimated: `every_frames` divides the cost per frame of a flight)."""
+    import dataclasses
     import time
 
     from riskland.emulation.scene_camera import SceneCamera
@@ -111,7 +113,7 @@ def run_height_bench(config: Config, frames: int, seed: int = 0, progress: bool 
 
     camera = CameraModel.from_config(config.camera)
     scene_camera = SceneCamera(generate_scene(seed, SyntheticSpec(heights=True)), camera)
-    cue = HeightCue(config.height, camera)
+    cue = HeightCue(dataclasses.replace(config.height, every_frames=1), camera)
     render_ms, cue_ms, known = [], [], []
     for i in tqdm(range(frames), desc="height bench", unit="frame", disable=not progress, leave=False):
         pose = flight_pose(i, frames, end_alt_m=10.0)
@@ -131,6 +133,7 @@ def run_height_bench(config: Config, frames: int, seed: int = 0, progress: bool 
         "height_cue_ms_p95": round(float(np.percentile(cue_ms, 95)), 3),
         "height_known_share_median": round(float(np.median(known)), 3),
         "work_width_px": config.height.work_width_px,
+        "every_frames": config.height.every_frames,
         "sweep_heights_m": list(config.height.sweep_heights_m),
     }
 
@@ -225,11 +228,12 @@ def format_report(report: dict[str, object]) -> str:
         + ", ".join(f"{b}: {ms:.2f} ms" for b, ms in seg["network_ms_per_frame_by_batch"].items()),  # type: ignore[index]
     ]
     hb = report["heights"]
+    config_every = hb["every_frames"]  # type: ignore[index]
     lines += [
         "",
         f"2.5D (the synthetic block standing up; height cue at {hb['work_width_px']} px, planes {hb['sweep_heights_m']} m)",  # type: ignore[index]
         f"  scene camera   median {hb['render_2_5d_ms_median']:.2f} ms   p95 {hb['render_2_5d_ms_p95']:.2f} ms",  # type: ignore[index]
-        f"  height cue     median {hb['height_cue_ms_median']:.2f} ms   p95 {hb['height_cue_ms_p95']:.2f} ms   share of pixels with a height {hb['height_known_share_median']:.2f}",  # type: ignore[index]
+        f"  height cue     median {hb['height_cue_ms_median']:.2f} ms   p95 {hb['height_cue_ms_p95']:.2f} ms per estimate (one every {config_every} frames in flight)   share of pixels with a height {hb['height_known_share_median']:.2f}",  # type: ignore[index]
     ]
     emulation = report.get("emulation")
     if emulation:
