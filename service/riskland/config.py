@@ -251,6 +251,14 @@ class HeightConfig:
         "Height from motion: what stands up in the parallax between frames becomes high risk beside the network's risk. "
         "Unknown height (too short a baseline, no texture) changes nothing.",
     )
+    source: str = param(
+        "motion",
+        "'motion': height from the camera's own parallax; 'depth': from a depth camera's frames (in emulation the rendered depth "
+        "with a stereo pair's noise); 'both': per pixel the more certain.",
+        choices=("motion", "depth", "both"),
+    )
+    depth_baseline_m: float = param(0.065, "The depth camera's stereo baseline: its depth noise grows as Z² over it.", lo=0.01, hi=1.0)
+    depth_range_m: float = param(15.0, "The depth camera's range; beyond it the height is unknown.", lo=0.5, hi=100.0)
     work_width_px: int = param(640, "Frames are resized to this width for the flow: its cost and its resolution.", lo=64, hi=4096)
     every_frames: int = param(
         2, "Heights are estimated on every this many frames (each is kept for the parallax): the memory keeps what stood up between them.", lo=1, hi=100

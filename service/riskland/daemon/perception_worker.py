@@ -94,7 +94,8 @@ class PerceptionWorker:
             return None
         risk = self.segmenter.risk(view)
         if self._height is not None:
-            risk, _ = self._height.raise_risk(risk, view.image, view.pose, view.t, self.config.risk.high_level)
+            # The scene source renders a depth frame with each view; a real camera gives none yet.
+            risk, _ = self._height.raise_risk(risk, view.image, view.pose, view.t, self.config.risk.high_level, view.depth_m)
         return RiskFrame(view.t, risk, view.pose), view.image
 
     def close(self) -> None:

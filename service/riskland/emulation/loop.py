@@ -20,6 +20,7 @@ from riskland.emulation.scene_camera import SceneCamera
 from riskland.config import Config
 from riskland.control.lander import Lander, LanderDecision, LanderInput, RiskFrame, State
 from riskland.emulation.baseline import UncontrolledLander
+from riskland.emulation.depth_camera import noisy_depth
 from riskland.emulation.dynamics import DynamicsConfig
 from riskland.emulation.scene import Scene
 from riskland.emulation.truth import touchdown_truth
@@ -109,6 +110,7 @@ def fly_landing(
     vehicle = EmulatedVehicle(start, flight.dynamics, seed, scene.surface_height_m)
     lander = Lander(config, camera) if controlled else UncontrolledLander(config, camera, np.random.default_rng(seed))
     height_cue = HeightCue(config.height, camera) if config.height.enabled and controlled else None
+    depth_noise = np.random.default_rng([seed, 3])
     dt = 1.0 / flight.rate_hz
     trajectory, decisions = [], []
     frames, touchdown_t = 0, None
@@ -121,7 +123,8 @@ def fly_landing(
             risk = segmenter.risk(view)
             seen_from = telemetry.pose()
             if height_cue is not None:
-                risk, heights = height_cue.raise_risk(risk, view.image, seen_from, t, config.risk.high_level)
+                depth = noisy_depth(view.depth_m, camera, height_cue.depth_model, depth_noise) if config.height.source != "motion" and view.depth_m is not None else None
+                risk, heights = height_cue.raise_risk(risk, view.image, seen_from, t, config.risk.high_level, depth)
             frame = RiskFrame(t, risk, seen_from)
             frames += 1
         decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0)))

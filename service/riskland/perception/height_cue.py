@@ -21,6 +21,7 @@ import numpy as np
 
 from riskland.config import HeightConfig
 from riskland.geometry import CameraModel, Pose
+from riskland.perception.depth_heights import StereoDepthModel, fuse_estimates, heights_from_depth
 from riskland.perception.parallax import HeightEstimate, ParallaxEstimator, ParallaxParams, PinholeView
 from riskland.risk.memory import UNKNOWN
 
@@ -51,6 +52,7 @@ class HeightCue:
         self._size = (max(8, round(camera.width_px * scale)), max(8, round(camera.height_px * scale)))
         self._kept: deque[_Kept] = deque()
         self._frames = 0
+        self.depth_model = StereoDepthModel(config.depth_baseline_m, max_range_m=config.depth_range_m)
 
     def update(self, image: np.ndarray, pose: Pose, t: float) -> HeightEstimate:
         """This frame's heights (unknown while no earlier frame is kept, and on the frames between
@@ -75,9 +77,15 @@ class HeightCue:
             )
         return estimate
 
-    def raise_risk(self, risk: np.ndarray, image: np.ndarray, pose: Pose, t: float, high_level: int) -> tuple[np.ndarray, HeightEstimate]:
-        """`update`, then the network's risk with what stands up raised (`height_risk`)."""
-        estimate = self.update(image, pose, t)
+    def raise_risk(
+        self, risk: np.ndarray, image: np.ndarray, pose: Pose, t: float, high_level: int, depth_m: np.ndarray | None = None
+    ) -> tuple[np.ndarray, HeightEstimate]:
+        """This frame's heights (from its parallax, its depth frame, or the more certain of both,
+        as `source` says), then the network's risk with what stands up raised (`height_risk`)."""
+        source = self.config.source
+        estimate = self.update(image, pose, t) if source != "depth" else HeightEstimate.unknown(image.shape[:2])
+        if source != "motion" and depth_m is not None:
+            estimate = fuse_estimates(estimate, heights_from_depth(depth_m, self.camera, pose, self.depth_model))
         return height_risk(risk, estimate, self.config, high_level, self.camera.gsd_m(max(pose.altitude_m, 1.0))), estimate
 
     def _earlier(self, view: PinholeView) -> _Kept | None:
@@ -105,14 +113,22 @@ def height_risk(risk: np.ndarray, estimate: HeightEstimate, config: HeightConfig
     # At a fixed working size and with bounded kernels: low down a metre is hundreds of pixels.
     scale = min(1.0, _RULE_WIDTH_PX / full.shape[1])
     height = cv2.resize(full, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST) if scale < 1.0 else full
+    sigma = cv2.resize(estimate.sigma_m, (height.shape[1], height.shape[0]), interpolation=cv2.INTER_NEAREST) if scale < 1.0 else estimate.sigma_m
     gsd_m /= scale
     known = np.isfinite(height)
+    # Smoothed over what is known alone (a normalised convolution): lone pixels of noise, a
+    # stereo pair's or the flow's, make no step, and unknown neighbours pull nothing to zero.
+    weight = cv2.GaussianBlur(known.astype(np.float32), (5, 5), 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        height = np.where(known, cv2.GaussianBlur(np.where(known, height, 0.0).astype(np.float32), (5, 5), 0) / weight, np.nan).astype(np.float32)
     k = _kernel_px(config.step_window_m, gsd_m) | 1
     kernel = np.ones((k, k), np.uint8)
     top = cv2.dilate(np.where(known, height, -np.inf).astype(np.float32), kernel)
     bottom = cv2.erode(np.where(known, height, np.inf).astype(np.float32), kernel)
+    # A step must stand out of the noise too: a stereo pair's σ grows as the square of the depth.
+    noise = cv2.dilate(np.where(known, sigma, 0.0).astype(np.float32), kernel)
     with np.errstate(invalid="ignore", over="ignore"):
-        stands = (known & ((height >= config.elevated_m) | (top - bottom > config.step_m))).astype(np.uint8)
+        stands = (known & ((height >= config.elevated_m) | (top - bottom > config.step_m + 2.0 * noise))).astype(np.uint8)
     if config.min_width_m > 0:
         # The memory keeps the maximum of every frame, so a speck of wrong flow, a few per cent
         # of a frame, would pile up into a map with no ground left: what stands must be wide.
