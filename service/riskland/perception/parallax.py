@@ -131,6 +131,13 @@ def _apply(H: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.
     return (H[0, 0] * x + H[0, 1] * y + H[0, 2], H[1, 0] * x + H[1, 1] * y + H[1, 2], H[2, 0] * x + H[2, 1] * y + H[2, 2])
 
 
+def _in_frame(x: np.ndarray, y: np.ndarray, z: np.ndarray, w: int, h: int) -> np.ndarray:
+    """Whether homogeneous pixels (x, y, z) fall in front of a camera and inside its w×h frame."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u, v = x / z, y / z
+        return (z > 0) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+
+
 class ParallaxEstimator:
     """Holds the flow (its buffers are reused from frame to frame); `estimate` is pure."""
 
@@ -164,9 +171,7 @@ class ParallaxEstimator:
         best = np.full((h, w), np.inf, np.float32)
         visible = np.ones((h, w), bool)
         if p.visible_height_m is not None:
-            vx_, vy_, vz_ = _apply(plane_and_parallax(now_s, then_s, p.visible_height_m)[0], x, y)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                visible = (vz_ > 0) & (vx_ / vz_ >= 0) & (vx_ / vz_ <= w - 1) & (vy_ / vz_ >= 0) & (vy_ / vz_ <= h - 1)
+            visible = _in_frame(*_apply(plane_and_parallax(now_s, then_s, p.visible_height_m)[0], x, y), w, h)
         for level_m in p.sweep_heights_m:
             # Warped through the plane at this level, what stands near it moves little: the
             # flow stays small and accurate, and the pixel keeps the level that undoes it best.
@@ -181,6 +186,7 @@ class ParallaxEstimator:
                 seen = cv2.remap(warped, xf, yf, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
                 roundtrip = cv2.absdiff(a, seen).astype(np.float32) * np.float32(p.max_roundtrip_px / p.max_photometric)
             mx, my, mz = _apply(Hs, xf, yf)
+            in_then = _in_frame(mx, my, mz, w, h)
             with np.errstate(divide="ignore", invalid="ignore"):
                 mx, my = mx / mz, my / mz
                 vx, vy = mx * Bz - Bx, my * Bz - By
@@ -191,7 +197,6 @@ class ParallaxEstimator:
                 px_per_m = np.sqrt(vv) / denom
                 off_line = np.abs(vx * wy - vy * wx) / np.sqrt(vv) / denom
                 level_sigma = p.flow_sigma_px / px_per_m
-                in_then = (mz > 0) & (mx >= 0) & (mx <= w - 1) & (my >= 0) & (my <= h - 1)
                 good = in_then & (level_sigma <= p.max_sigma_m) & (off_line <= p.max_epipolar_px) & (roundtrip <= p.max_roundtrip_px)
             take = good & visible & (roundtrip < best)
             np.copyto(height, level_h, where=take, casting="unsafe")
