@@ -279,6 +279,9 @@ class HeightConfig:
         0.5, "Where the height changes by more than this within step_window_m, the ground is a step no vehicle stands on: high risk.", lo=0.05, hi=50.0
     )
     step_window_m: float = param(0.5, "The ground width over which step_m is measured.", lo=0.05, hi=10.0)
+    step_noise_sigmas: float = param(
+        2.0, "A step must also exceed this many of the largest height σ within step_window_m (a depth camera's σ grows as Z²).", lo=0.0, hi=10.0
+    )
     min_width_m: float = param(
         0.8, "What stands up (or steps) narrower than this is taken for the flow's noise, not raised (0: keep every pixel).", lo=0.0, hi=20.0
     )

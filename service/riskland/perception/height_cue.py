@@ -128,7 +128,7 @@ def height_risk(risk: np.ndarray, estimate: HeightEstimate, config: HeightConfig
     # A step must stand out of the noise too: a stereo pair's σ grows as the square of the depth.
     noise = cv2.dilate(np.where(known, sigma, 0.0).astype(np.float32), kernel)
     with np.errstate(invalid="ignore", over="ignore"):
-        stands = (known & ((height >= config.elevated_m) | (top - bottom > config.step_m + 2.0 * noise))).astype(np.uint8)
+        stands = (known & ((height >= config.elevated_m) | (top - bottom > config.step_m + config.step_noise_sigmas * noise))).astype(np.uint8)
     if config.min_width_m > 0:
         # The memory keeps the maximum of every frame, so a speck of wrong flow, a few per cent
         # of a frame, would pile up into a map with no ground left: what stands must be wide.
