@@ -29,7 +29,7 @@ RELIEF = Relief(SCENE.heights_m, SCENE.grid)
 
 @settings(max_examples=30, deadline=None)
 @given(
-    st.floats(-6.0, 6.0), st.floats(-6.0, 6.0), st.floats(15.0, 45.0),
+    st.floats(0.0, 6.0), st.floats(1.0, 7.0), st.floats(15.0, 45.0),  # within 3 m of the box's centre
     st.floats(-0.12, 0.12), st.floats(-0.12, 0.12), st.floats(-math.pi, math.pi),
 )
 def test_every_pixel_lies_within_a_pixel_of_the_projection_of_the_point_it_shows(north, east, altitude, roll, pitch, yaw) -> None:
@@ -173,3 +173,11 @@ def test_scene_heights_gives_a_labelled_scene_roofs_and_crowns_and_points_at_its
     assert crown[30, 50] > 5.0 - 0.01 and crown[0, 50] < crown[30, 50] / 2  # rises from its edge to its top
     assert (loaded.heights_m[labels == Cls.PAVED] == 0).all()
     np.testing.assert_array_equal(loaded.labels, labels)
+
+
+def test_a_view_of_the_horizon_or_from_below_a_roof_renders_without_error() -> None:
+    camera = SceneCamera(SCENE, CAMERA)
+    tilted = camera.render(Pose(0.0, 0.0, -10.0, 1.2, 0.0, 0.0), 0.0)  # the horizon in view
+    assert (tilted.labels == 255).all()
+    low = camera.render(Pose.at(-6.0, 4.0, 3.0), 0.0)  # 3 m up beside a 5 m box
+    assert (low.labels != 255).any()

@@ -74,17 +74,18 @@ class Relief:
     def cast(self, camera: CameraModel, pose: Pose) -> RayHits | None:
         """The rays' hits, or None when nothing in view stands above the ground (the flat
         homography is then exact)."""
+        if not np.isfinite(camera.footprint(pose)).all():
+            return None  # a view of the horizon: the flat path gives it no ground at all
         corners_px = camera.corners_px()
-        ground, top = self._cells_from_pixels(camera, pose, 0.0), None
+        ground = self._cells_from_pixels(camera, pose, 0.0)
         reach = []
         for h in (0.0, float(self._tile_max.max())):
             H = self._cells_from_pixels(camera, pose, min(h, pose.altitude_m - 0.5))
             c = np.c_[corners_px, np.ones(4)] @ H.T
             reach.append(c[:, :2] / c[:, 2:3])
-        top = self._top_in_view(np.concatenate(reach))
+        top = min(self._top_in_view(np.concatenate(reach)), pose.altitude_m - 0.5)
         if top <= 0.0:
             return None
-        top = min(top, pose.altitude_m - 0.5)
         levels = np.arange(np.floor(top / self.step_m), 0, -1) * self.step_m
 
         # The sweep, coarse: the first plane (from the top) each ray enters the relief at.
