@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 
 from riskland.emulation.scene import Scene
-from riskland.geometry import CameraModel, Pose
+from riskland.geometry import CameraModel, Pose, ray_down
 from riskland.perception.classes import Cls
 
 MPP = 0.05
@@ -38,7 +38,4 @@ def project(camera: CameraModel, pose: Pose, ne: np.ndarray, height_m: np.ndarra
 
 def true_heights(view_depth_m: np.ndarray, camera: CameraModel, pose: Pose) -> np.ndarray:
     """The height of the surface each pixel sees, from the rendered depth."""
-    r = camera.rotation_world_from_camera(pose)[2]
-    u, v = np.meshgrid(np.arange(camera.width_px), np.arange(camera.height_px))
-    down = r[0] * (u - camera.cx) / camera.fx + r[1] * (v - camera.cy) / camera.fy + r[2]
-    return pose.altitude_m - view_depth_m * down
+    return pose.altitude_m - view_depth_m * ray_down(camera, pose)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -176,6 +177,21 @@ class CameraModel:
         """The ground quadrilateral the image covers, (4, 2) in (north_m, east_m); NaN rows
         where a corner looks at or above the horizon."""
         return self.image_to_ground(pose, self.corners_px())
+
+
+@lru_cache(maxsize=8)
+def _normalised_pixels(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
+    """(x/z, y/z) of each pixel's ray in the camera frame, float32."""
+    u, v = np.meshgrid(np.arange(camera.width_px, dtype=np.float32), np.arange(camera.height_px, dtype=np.float32))
+    return (u - np.float32(camera.cx)) / np.float32(camera.fx), (v - np.float32(camera.cy)) / np.float32(camera.fy)
+
+
+def ray_down(camera: CameraModel, pose: Pose) -> np.ndarray:
+    """Per pixel, how far down (in the world) its ray goes per metre along the optical axis: a
+    point at depth Z there lies Z·ray_down below the camera."""
+    r = camera.rotation_world_from_camera(pose)[2].astype(np.float32)
+    xn, yn = _normalised_pixels(camera)
+    return r[0] * xn + r[1] * yn + r[2]
 
 
 def rotation_z(yaw_rad: float) -> np.ndarray:

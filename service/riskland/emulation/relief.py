@@ -17,12 +17,11 @@ reach (the highest height under the view's footprint, from a coarse max map made
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import cv2
 import numpy as np
 
-from riskland.geometry import CameraModel, GroundGrid, Pose
+from riskland.geometry import CameraModel, GroundGrid, Pose, ray_down
 
 _TILE_PX = 32  # the coarse max map's tile: bounds which planes a view must sweep
 
@@ -124,19 +123,10 @@ def _apply(H: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.
     return x / z, y / z
 
 
-@lru_cache(maxsize=8)
-def _normalised_pixels(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
-    """(x/z, y/z) of each pixel's ray in the camera frame."""
-    u, v = np.meshgrid(np.arange(camera.width_px, dtype=np.float32), np.arange(camera.height_px, dtype=np.float32))
-    return (u - np.float32(camera.cx)) / np.float32(camera.fx), (v - np.float32(camera.cy)) / np.float32(camera.fy)
-
-
 def ray_depth_m(camera: CameraModel, pose: Pose, height_m: np.ndarray | float) -> np.ndarray:
     """Depth along the optical axis (what a depth camera reports) of the surface at `height_m`
     seen at each pixel; inf where the ray never comes down to it."""
-    r = camera.rotation_world_from_camera(pose)[2].astype(np.float32)  # a camera ray's down component
-    xn, yn = _normalised_pixels(camera)
-    down = r[0] * xn + r[1] * yn + r[2]
+    down = ray_down(camera, pose)
     down[down < 1e-6] = 0.0
     with np.errstate(divide="ignore"):
         return (np.float32(pose.altitude_m) - height_m) / down

@@ -68,12 +68,13 @@ class SceneCamera:
         self.scene = scene
         self.camera = camera
         self.relief = Relief(scene.heights_m, scene.grid) if scene.heights_m is not None else None
+        # Without labels the scene still knows where it has ground, if not what it is.
+        self._classes = scene.labels if scene.labels is not None else np.full(scene.shape_px, int(Cls.UNKNOWN), np.uint8)
 
     def render(self, pose: Pose, t: float, camera: CameraModel | None = None) -> CameraView:
         camera = camera or self.camera
         scene = self.scene
-        # Without labels the scene still knows where it has ground, if not what it is.
-        classes = scene.labels if scene.labels is not None else np.full(scene.shape_px, int(Cls.UNKNOWN), np.uint8)
+        classes = self._classes
         hits = self.relief.cast(camera, pose) if self.relief is not None else None
         if hits is None:
             image = render_from_ground(scene.image_at(t), scene.grid, camera, pose, interpolation=cv2.INTER_LINEAR, border_mode=cv2.BORDER_REFLECT)

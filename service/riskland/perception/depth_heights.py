@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from riskland.geometry import CameraModel, Pose
+from riskland.geometry import CameraModel, Pose, ray_down
 from riskland.perception.parallax import HeightEstimate
 
 
@@ -46,9 +46,7 @@ def heights_from_depth(depth_m: np.ndarray, camera: CameraModel, pose: Pose, mod
     """Each pixel's height above the ground plane from a depth frame of `camera`'s size."""
     if depth_m.shape != (camera.height_px, camera.width_px):
         raise ValueError(f"depth frame is {depth_m.shape[1]}×{depth_m.shape[0]} px, the camera {camera.width_px}×{camera.height_px}")
-    r = camera.rotation_world_from_camera(pose)[2]
-    u, v = np.meshgrid(np.arange(camera.width_px, dtype=np.float32), np.arange(camera.height_px, dtype=np.float32))
-    down = r[0] * (u - camera.cx) / camera.fx + r[1] * (v - camera.cy) / camera.fy + r[2]
+    down = ray_down(camera, pose)
     with np.errstate(invalid="ignore"):
         valid = np.isfinite(depth_m) & (depth_m > 0) & (depth_m <= model.max_range_m)
     depth = np.where(valid, depth_m, 0.0).astype(np.float32)
