@@ -12,6 +12,7 @@ import json
 import math
 import os
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -184,6 +185,10 @@ class GroundStation:
     def set_param(self, name: str, value: float) -> None:
         self.conn.mav.param_set_send(1, 1, name.encode(), value, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
 
+    def set_param_int(self, name: str, value: int) -> None:
+        as_float = struct.unpack("<f", struct.pack("<i", value))[0]
+        self.conn.mav.param_set_send(1, 1, name.encode(), as_float, mavutil.mavlink.MAV_PARAM_TYPE_INT32)
+
     def hold_sticks(self, on: bool) -> None:
         (self._rc.set if on else self._rc.clear)()
 
@@ -265,6 +270,24 @@ class Flight:
         result = self.gcs.command_acked(176, 1, *self.profile.set_mode[mode])
         assert result == 0, f"the autopilot refused mode {mode} (MAV_RESULT {result})"
         self.gcs.wait(f"mode {mode}", lambda s: s.mode == mode, 5)
+
+    def cut_gps(self, cut: bool) -> None:
+        """The simulator's GPS off or on again: ArduCopter 4.7 `SIM_GPS1_ENABLE`, PX4 SIH
+        `SIM_GPS_USED` (satellites; an INT32, sent bytewise as PX4 reads it)."""
+        if self.profile.autopilot is Autopilot.ARDUPILOT:
+            self.gcs.set_param("SIM_GPS1_ENABLE", 0.0 if cut else 1.0)
+        else:
+            self.gcs.set_param_int("SIM_GPS_USED", 3 if cut else 10)
+
+    def land_when_it_can(self, timeout_s: float = 180.0) -> None:
+        """On the ground and disarmed: the autopilot's land mode once it takes it again (PX4
+        refuses it until its estimator has a position back)."""
+        deadline = time.monotonic() + timeout_s
+        while self.gcs.snapshot().armed:
+            assert time.monotonic() < deadline, f"still flying {timeout_s:g} s after the GPS came back; modes {self.gcs.snapshot().modes[-5:]}"
+            if self.gcs.snapshot().mode != self.profile.land:
+                self.gcs.command_acked(176, 1, *self.profile.set_mode[self.profile.land])
+            time.sleep(1.0)
 
     def hover_at(self, altitude_m: float) -> None:
         """Armed and waiting at about `altitude_m` in the hover mode, taking off if need be."""
@@ -593,6 +616,43 @@ def fly_killed_and_resumed(flight: Flight, tmp: Path) -> dict:
     return measured
 
 
+def fly_gps_cut_without_vision(flight: Flight, tmp: Path) -> dict:
+    """The GPS cut during the descent, below 35 m (SITL: the simulator's GPS; the test vehicle:
+    MAV_CMD_USER_4). Without vision riskland cannot place a spot, so it aborts once, to the
+    autopilot's land mode, and says why. Whatever the autopilot's failsafe then does (PX4
+    refuses LAND without a position, flies ALTCTL and reports CRITICAL), riskland must not take
+    the vehicle back: on PX4 SITL it once did so every 3 s for 40 s. The GPS comes back after
+    12 s and the autopilot lands. Returns the mode timeline after the cut."""
+    gcs, profile = flight.gcs, flight.profile
+    with descending(flight, tmp, "gpscut") as (proc, log_dir):
+        gcs.wait("the descent below 35 m", lambda s: s.altitude < 35.0, 60)
+        t_cut = time.monotonic()
+        flight.cut_gps(True)
+        try:
+            wait_for_state(log_dir, "ABORT", 5)
+            gcs.wait("riskland's ABORT text", lambda s: any(w >= t_cut and text == "riskland: ABORT position lost -> land" for w, _, text in s.companion_texts), 5)
+            time.sleep(max(0.0, t_cut + 12.0 - time.monotonic()))  # the autopilot's failsafe flies on
+            assert proc.poll() is None
+            seen = gcs.snapshot()
+        finally:
+            flight.cut_gps(False)
+        flight.land_when_it_can()
+    records = read_flight_log(log_dir)
+    abort = next(r for r in records if r["kind"] == "decision" and r["state"] == "ABORT")
+    assert abort["event"] == "position_lost" and abort["command"] == "land"
+    assert not any(r["kind"] == "decision" and r["t"] > abort["t"] and r["state"] != "STANDBY" for r in records), "riskland took the vehicle back"
+    offboard_again = [m for t, m in seen.modes if t > t_cut + 1.5 and m == profile.offboard]
+    assert not offboard_again, f"the vehicle went back to {profile.offboard} after the abort: {seen.modes}"
+    refused = [r for r in records if r["kind"] == "event" and r["what"] == "trigger" and r["t"] > abort["t"]]
+    assert all(r["result"] == 1 for r in refused)  # MAV_RESULT_TEMPORARILY_REJECTED, each one
+    record = landings(log_dir)[-1]
+    assert record["final_state"] == "ABORT" and record["reason"] == "position_lost"
+    measured = {"abort_after_cut_s": round(abort["t"] - t_cut, 3), "refused_triggers": [r["detail"] for r in refused],
+                "modes_after_cut": [(round(t - t_cut, 2), m) for t, m in seen.modes if t >= t_cut]}
+    (tmp / "measured.json").write_text(json.dumps(measured, indent=1))
+    return measured
+
+
 class FlightScenarios:
     """The scenarios every vehicle flies; a test module subclasses this as `Test…` and gives a
     module-scoped `flight` fixture."""
@@ -611,6 +671,9 @@ class FlightScenarios:
 
     def test_a_service_killed_during_the_descent_resumes_the_landing_when_it_starts_again(self, flight: Flight, tmp_path: Path) -> None:
         fly_killed_and_resumed(flight, tmp_path)
+
+    def test_with_the_gps_cut_it_aborts_once_and_never_takes_the_vehicle_back(self, flight: Flight, tmp_path: Path) -> None:
+        fly_gps_cut_without_vision(flight, tmp_path)  # last: the estimator must recover after it
 
 
 @contextmanager

@@ -22,6 +22,7 @@ from riskland.daemon.watchdog import ControlWatchdog
 from riskland.geometry import CameraModel
 from riskland.telemetry import FlightMode, Telemetry
 from riskland.vehicle.dialect import Autopilot
+from riskland.daemon.retake_guard import RetakeGuard
 from riskland.vehicle.triggers import Action, Trigger
 from fake_clock import Clock
 
@@ -46,6 +47,7 @@ class Triggers:
     def __init__(self) -> None:
         self.failsafe: Trigger | None = None
         self.cancel = False
+        self.guard = RetakeGuard()
 
     def take(self) -> tuple[Trigger | None, bool]:
         taken = self.failsafe, self.cancel
@@ -193,6 +195,7 @@ async def test_a_finished_emergency_closes_its_record_and_returns_to_a_fresh_lan
     decision = s.step()
     assert decision.state is State.HANDBACK and s.recorder.finished == 1
     assert s.task.state() is State.STANDBY and s.task.lander is not lander
+    assert s.triggers.guard.released == "HANDBACK on operator_cancel"  # let go in the air: no passive retake
     await asyncio.sleep(0)
     assert s.commander.executed[-1] is Command.HOLD  # lander.cancel_mode
     s.step()

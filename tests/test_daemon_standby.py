@@ -28,6 +28,8 @@ class Tracker:
     def __init__(self, refusal: str | None = None) -> None:
         self.refusal = refusal
         self.asked: list[tuple[float, float, float]] = []
+        self.position_lost: str | None = None
+        self.status = None
 
     def takeover_refusal(self, now: float, min_altitude_m: float, fresh_s: float) -> str | None:
         self.asked.append((now, min_altitude_m, fresh_s))
@@ -170,8 +172,52 @@ def test_a_lost_position_estimate_is_a_trigger_once_as_it_sets_in_when_turned_on
         if not on:
             assert failsafe is None and events == []
             continue
-        assert failsafe is not None and failsafe.kind == "position" and failsafe.detail == "GPS fix lost (fix type 0)"
+        # Without vision riskland cannot land with the position lost: the trigger is logged, and refused.
+        assert failsafe is None
+        assert [(e["trigger_kind"], e["detail"], e["result"]) for e in events] == [("position", "GPS fix lost (fix type 0)", mavlink.MAV_RESULT_TEMPORARILY_REJECTED)]
         handler.on_message(gps(0), 10.5)
         handler.on_message(gps(1), 10.6)
-        assert handler.take() == (None, False)  # still lost: no second trigger
-        assert [e["trigger_kind"] for e in events] == ["position"] and link.acks == []  # a passive trigger has nobody to answer
+        assert len(events) == 1  # still lost: no second trigger
+        assert link.acks == []  # a passive trigger has nobody to answer
+
+
+def test_no_trigger_takes_the_vehicle_while_its_position_is_lost() -> None:
+    s = Setup()
+    s.tracker.position_lost = "GPS fix lost (fix type 0)"
+    s.handler.on_trigger(failsafe())
+    assert s.link.acks == [(31010, mavlink.MAV_RESULT_TEMPORARILY_REJECTED, GCS)]
+    assert s.handler.take() == (None, False)
+    assert "cannot land without one (GPS fix lost" in s.handler.takeover_refusal(10.0)  # a resumption neither
+    s.tracker.position_lost = None
+    s.handler.on_trigger(failsafe(t=12.0))
+    assert s.handler.take()[0] is not None
+
+
+def test_once_let_go_in_the_air_only_an_operators_command_takes_the_vehicle_again_until_it_lands() -> None:
+    """What PX4 did with its GPS cut: a system_status toggling CRITICAL after riskland's abort
+    re-took the vehicle every 3 s. Riskland must not fight the autopilot it handed over to."""
+    from mavlink_messages import Sender, heartbeat
+    from riskland.vehicle.telemetry import TelemetryTracker
+
+    autopilot = Sender(1, 1)
+    tracker = TelemetryTracker(1)
+    link, events = Link(), []
+    handler = TriggerHandler(Config(), tracker, link, lambda: State.STANDBY, lambda what, **f: events.append(f))  # type: ignore[arg-type]
+    flying = [autopilot("local_position_ned", time_boot_ms=0, x=0.0, y=0.0, z=-30.0, vx=0.0, vy=0.0, vz=0.0),
+              autopilot("attitude", time_boot_ms=0, roll=0.0, pitch=0.0, yaw=0.0, rollspeed=0, pitchspeed=0, yawspeed=0)]
+
+    def feed(t: float, *msgs) -> None:
+        for msg in [*flying, *msgs]:
+            handler.on_message(msg, t)
+
+    handler.guard.let_go("ABORT on position_lost")
+    for t in range(6):  # CRITICAL, ACTIVE, CRITICAL, ...: each set-in is a trigger
+        feed(20.0 + t, heartbeat(autopilot, system_status=mavlink.MAV_STATE_CRITICAL), heartbeat(autopilot, system_status=mavlink.MAV_STATE_CRITICAL))
+        feed(20.5 + t, heartbeat(autopilot))
+    assert handler.take() == (None, False)
+    assert len(events) == 6 and all(e["result"] == mavlink.MAV_RESULT_TEMPORARILY_REJECTED for e in events)
+    feed(26.0)
+    handler.on_trigger(failsafe(t=26.0))  # the operator's own trigger
+    assert handler.take()[0] is not None
+    feed(30.0, autopilot("extended_sys_state", vtol_state=0, landed_state=mavlink.MAV_LANDED_STATE_ON_GROUND))
+    assert handler.guard.released is None  # on the ground: the next flight starts clean

@@ -27,6 +27,16 @@ PROFILES = {"px4": PX4, "ardupilot": ARDUPILOT}
 
 
 
+class SimFlight(Flight):
+    """The test vehicle loses its position on MAV_CMD_USER_4, for as long as param1 says."""
+
+    def cut_gps(self, cut: bool) -> None:
+        assert self.gcs.command_acked(LOSE_POSITION, 600.0 if cut else 0.01) == 0
+
+    def land_when_it_can(self, timeout_s: float = 180.0) -> None:
+        """Nothing: the GPS cut is the module's last flight, and the test vehicle stops after it."""
+
+
 @pytest.fixture(scope="module", params=["px4", "ardupilot"])
 def flight(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Flight]:
     companion, gcs = free_udp_port(), free_udp_port()
@@ -40,7 +50,7 @@ def flight(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFact
         )
     profile = dataclasses.replace(PROFILES[request.param], gcs_url=f"udpin:127.0.0.1:{gcs}", companion_url=f"udpin://127.0.0.1:{companion}")
     try:
-        f = Flight(profile)
+        f = SimFlight(profile)
         try:
             yield f
         finally:
@@ -180,27 +190,6 @@ class TestSimVehicle(FlightScenarios):
         assert not any(r["kind"] == "event" and r["what"] == "command" and r["command"] in ("land", "hold") for r in records)
         record = landings(log_dir)[-1]
         assert record["final_state"] == "ABORT" and record["reason"] == "telemetry_lost"
-
-    def test_a_lost_position_estimate_hands_back_to_the_land_mode(self, flight: Flight, tmp_path: Path) -> None:
-        """The GPS fix goes (and, in the ArduPilot dialect, the EKF falls to constant-position
-        mode) during the descent: riskland can no longer place its spot on the ground, so it
-        aborts to the autopilot's land mode at the next report, and says why to the ground
-        station. The estimate comes back 5 s later, for the next scenario."""
-        gcs, profile = flight.gcs, flight.profile
-        with descending(flight, tmp_path, "position") as (proc, log_dir):
-            t_lost = time.monotonic()
-            assert gcs.command_acked(LOSE_POSITION, 5.0) == 0
-            wait_for_state(log_dir, "ABORT", 5)
-            gcs.wait(f"{profile.land} after the position was lost", lambda s: mode_after(s, t_lost, {profile.land}) is not None, 3)
-            gcs.wait("riskland's ABORT text", lambda s: any(w >= t_lost and text == "riskland: ABORT position lost -> land" for w, _, text in s.companion_texts), 3)
-            assert proc.poll() is None
-        records = read_flight_log(log_dir)
-        abort = next(r for r in records if r["kind"] == "decision" and r["state"] == "ABORT")
-        assert abort["event"] == "position_lost" and abort["command"] == "land"
-        assert abort["t"] - t_lost < 1.0  # the fix is reported at 2 Hz
-        record = landings(log_dir)[-1]
-        assert record["final_state"] == "ABORT" and record["reason"] == "position_lost"
-        (tmp_path / "measured.json").write_text(json.dumps({"abort_after_s": round(abort["t"] - t_lost, 3)}))
 
     def test_a_camera_that_stops_hands_back_to_the_land_mode(self, flight: Flight, tmp_path: Path) -> None:
         """A real camera source (a video file through OpenCV) whose frames stop during the

@@ -97,6 +97,8 @@ class ControlTask:
         if commander is not None and decision.command is not Command.NONE:
             asyncio.get_running_loop().create_task(self._execute(commander, decision.command))
         if decision.state in TERMINAL:
+            if decision.state is not State.LANDED:
+                self.triggers.guard.let_go(f"{decision.state.value} on {decision.event.value if decision.event else decision.reason}")
             self.lander = Lander(self.config, self.camera_model)
             self._last_state = State.STANDBY
             self.recorder.finish()

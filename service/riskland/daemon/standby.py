@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import all as mavlink
 
 from riskland.config import Config
 from riskland.control.lander import CONTROLLING, State
+from riskland.daemon.retake_guard import RetakeGuard
 from riskland.vehicle import statustext
 from riskland.vehicle.link import AutopilotLink
 from riskland.vehicle.statustext import GcsText
@@ -34,6 +35,7 @@ class TriggerHandler:
         self.failsafe: Trigger | None = None  # accepted, not yet taken by the control task
         self.cancel = False
         self._position_lost: str | None = None
+        self.guard = RetakeGuard()
 
     def take(self) -> tuple[Trigger | None, bool]:
         """The failsafe and the cancel that came since the last call."""
@@ -51,11 +53,16 @@ class TriggerHandler:
     def _logged(self, trigger: Trigger, state: State, result: int | None) -> None:
         self._event("trigger", action=trigger.action.value, trigger_kind=trigger.kind, source=list(trigger.source), detail=trigger.detail, state=state.value, result=result)
 
-    def takeover_refusal(self, now: float) -> str | None:
-        return self.tracker.takeover_refusal(now, self.config.triggers.min_altitude_m, self.config.lander.telemetry_timeout_s)
+    def takeover_refusal(self, now: float, trigger: Trigger | None = None) -> str | None:
+        """Why the vehicle may not be taken at `now` (by `trigger`; None: a resumption), or None."""
+        refusal = self.tracker.takeover_refusal(now, self.config.triggers.min_altitude_m, self.config.lander.telemetry_timeout_s)
+        return refusal or self.guard.refusal(trigger, self.tracker.position_lost)
 
     def on_message(self, msg: Any, t: float) -> None:
         problem = self.tracker.feed(msg, t)
+        status = self.tracker.status
+        if status is not None and not status.in_air:
+            self.guard.on_ground()
         if problem and str(self.tracker.rejected).rstrip("0") == "1":  # the 1st, 10th, 100th…: a flood stays readable
             log.warning("refused telemetry (%d so far): %s", self.tracker.rejected, problem)
         if msg.get_type() == "STATUSTEXT" and self.tracker.from_autopilot(msg):
@@ -88,7 +95,7 @@ class TriggerHandler:
             else:
                 log.info("cancel with nothing to cancel (%s): %s", state.value, trigger.describe())
         elif state is State.STANDBY and self.failsafe is None:
-            refusal = self.takeover_refusal(trigger.t)
+            refusal = self.takeover_refusal(trigger.t, trigger)
             if refusal:
                 result = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
                 log.warning("no takeover (%s): %s", refusal, trigger.describe())

@@ -23,7 +23,9 @@ can throw at the companion: a battery failsafe (LAND, system CRITICAL), a critic
 a pilot's mode change, a companion link that goes silent for a while. A test drops that link
 on cue with MAV_CMD_USER_3 (param1: seconds) sent to the vehicle from another link, and loses its
 position estimate with MAV_CMD_USER_4 (param1: seconds): GPS_RAW_INT with no fix, and in the
-ArduPilot dialect EKF_STATUS_REPORT in constant-position mode.
+ArduPilot dialect EKF_STATUS_REPORT in constant-position mode. Without its position, PX4 refuses
+LAND and its AUTO modes, falls back to ALTCTL, and reports CRITICAL outside OFFBOARD, as PX4
+v1.15 SIH did with its GPS cut.
 """
 
 from __future__ import annotations
@@ -169,7 +171,8 @@ class MavlinkVehicle:
             mav = link.mav
             if msg_id == HEARTBEAT:
                 base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-                status = mavlink.MAV_STATE_CRITICAL if self.critical else mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+                critical = self.critical or (self._px4_failsafe_position() and self.mode != "OFFBOARD")
+                status = mavlink.MAV_STATE_CRITICAL if critical else mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
                 autopilot = mavlink.MAV_AUTOPILOT_PX4 if self.autopilot is Autopilot.PX4 else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
                 mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode, status)
             elif msg_id == ATTITUDE:
@@ -201,6 +204,11 @@ class MavlinkVehicle:
                 mav.ekf_status_report_send(_EKF_LOST if self._t < self._no_position_until else _EKF_GOOD, 0.1, 0.1, 0.1, 0.1, 0.0)
             elif msg_id == AUTOPILOT_VERSION:
                 mav.autopilot_version_send(0xFFFF, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18)
+
+    def _px4_failsafe_position(self) -> bool:
+        """PX4 flying without a position: its failsafe holds the system CRITICAL while it flies
+        the vehicle, and its position modes (AUTO.*) are refused."""
+        return self.autopilot is Autopilot.PX4 and self.armed and self._t < self._no_position_until
 
     def _live_links(self) -> list[Any]:
         """The links that carry messages now: the companion's (the first) drops out while silent."""
@@ -268,7 +276,7 @@ class MavlinkVehicle:
                 return mavlink.MAV_RESULT_DENIED
             if mode.flight_mode is FlightMode.OFFBOARD and self.autopilot is Autopilot.PX4 and not self._fresh_target():
                 return mavlink.MAV_RESULT_DENIED  # PX4 wants setpoints before the switch
-            if mode.name.startswith(("MODE_", "MAIN_")) or "SUB_" in mode.name:
+            if mode.name.startswith(("MODE_", "MAIN_")) or "SUB_" in mode.name or (self._px4_failsafe_position() and mode.name.startswith("AUTO.")):
                 return mavlink.MAV_RESULT_DENIED
             self._set_mode(mode.name, "DO_SET_MODE")
             return mavlink.MAV_RESULT_ACCEPTED
@@ -289,6 +297,8 @@ class MavlinkVehicle:
             self._held, self._takeoff_alt = True, altitude
             return mavlink.MAV_RESULT_ACCEPTED
         if c == mavlink.MAV_CMD_NAV_LAND:
+            if self._px4_failsafe_position():
+                return mavlink.MAV_RESULT_DENIED
             self._set_mode(_LAND_MODE[self.autopilot], "NAV_LAND")
             return mavlink.MAV_RESULT_ACCEPTED
         if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
@@ -336,6 +346,9 @@ class MavlinkVehicle:
         age = math.inf if target is None else self._t - target.t
         if kind is FlightMode.OFFBOARD and self.autopilot is Autopilot.PX4 and age > _PARAMS[Autopilot.PX4]["COM_OF_LOSS_T"]:
             self._set_mode("AUTO.LOITER", "offboard setpoints lost")  # COM_OBL_RC_ACT 5: Hold
+            kind = FlightMode.OTHER
+        if self._px4_failsafe_position() and self.mode.startswith("AUTO."):
+            self._set_mode("ALTCTL", "position lost: the failsafe falls back to altitude control")
             kind = FlightMode.OTHER
         if not self.armed:
             return

@@ -157,7 +157,8 @@ def refused(why: str) -> GcsText:
 
 def _short_refusal(why: str) -> str:
     for words, short in (("not armed", "not armed"), ("on the ground", "on the ground"), ("below the", "too low"), ("s old", "stale telemetry"),
-                         ("not an accepted sender", "foreign sender"), ("not signed", "not signed"), ("no HEARTBEAT", "no autopilot yet"), ("no position", "no position yet")):
+                         ("not an accepted sender", "foreign sender"), ("not signed", "not signed"), ("no HEARTBEAT", "no autopilot yet"), ("no position", "no position yet"),
+                         ("lost its position", "position lost"), ("let go of this flight", "let go until landed")):
         if words in why:
             return short
     return why
