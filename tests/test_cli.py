@@ -32,6 +32,9 @@ def test_bench_json_reports_every_stage(capsys: pytest.CaptureFixture[str]) -> N
     assert 0 < heights["render_2_5d_ms_median"] <= heights["render_2_5d_ms_p95"]
     assert 0 < heights["height_cue_ms_median"] <= heights["height_cue_ms_p95"]
     assert 0 < heights["height_known_share_median"] <= 1  # the bench's path gives the cue a baseline
+    odometry = report["odometry"]
+    assert 0 < odometry["odometry_ms_median"] <= odometry["odometry_ms_p95"]
+    assert odometry["ok_share"] > 0.9 and odometry["flown_m"] > 10 and 0 <= odometry["drift_pct"] < 2.0
 
 
 def test_bench_refuses_too_few_frames(capsys: pytest.CaptureFixture[str]) -> None:

@@ -66,13 +66,15 @@ class Rig:
         failsafe: bool = False,
         cancel: bool = False,
         position_lost: bool = False,
+        vision_blind: bool = False,
         dt: float = DT,
     ) -> LanderDecision:
         self.t += dt
         pose = Pose(self.north, self.east, -self.altitude, 0.0, 0.0, 0.3)
         frame = RiskFrame(self.t, risk, pose) if risk is not None else None
         tel = self.telemetry() if telemetry == "fresh" else telemetry
-        self.last = self.lander.step(LanderInput(self.t, tel, frame, failsafe, cancel, position_lost))  # type: ignore[arg-type]
+        vision = {"vision_position": True, "coasting": True, "vision_blind": True} if vision_blind else {}
+        self.last = self.lander.step(LanderInput(self.t, tel, frame, failsafe, cancel, position_lost, **vision))  # type: ignore[arg-type]
         return self.last
 
     def until(self, state: State, action: Callable[[], LanderDecision], limit: int = 200) -> LanderDecision:
@@ -120,6 +122,8 @@ def trigger(rig: Rig, event: Event) -> LanderDecision:
         return rig.step(telemetry=None, dt=lc.telemetry_timeout_s + 0.1)
     if event is Event.POSITION_LOST:
         return rig.step(position_lost=True)
+    if event is Event.VISION_BLIND:
+        return rig.step(vision_blind=True)
     if event is Event.PILOT_TAKEOVER:
         rig.mode = FlightMode.OTHER
         return rig.step()
@@ -172,7 +176,9 @@ def test_every_transition_fires_on_its_event(source: State, event: Event, target
     elif target is State.HANDBACK:
         expected = Command.RELEASE if event is Event.PILOT_TAKEOVER else Command.HOLD
     assert decision.command is (expected or Command.NONE)
-    assert (decision.setpoint is not None) == (target in CONTROLLING)
+    # On vision riskland flies its own touchdown: no autopilot mode holds the spot.
+    own_touchdown = event is Event.VISION_BLIND
+    assert (decision.setpoint is not None) == (target in CONTROLLING or own_touchdown)
 
 
 @pytest.mark.parametrize("state", [State.LANDED, State.HANDBACK, State.ABORT])

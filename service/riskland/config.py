@@ -203,7 +203,10 @@ class DescentConfig:
 
 @dataclass(frozen=True)
 class LanderConfig:
-    final_altitude_m: float = param(2.0, "Below it control is handed to the autopilot's own land mode.", lo=0.0, lo_open=True)
+    final_altitude_m: float = param(
+        2.0, "Below it control is handed to the autopilot's own land mode; on vision (the position lost), riskland flies these metres itself.", lo=0.0, lo_open=True
+    )
+    touchdown_rate_m_s: float = param(1.0, "On vision, the sink rate of the last final_altitude_m, held over the spot by the odometry.", lo=0.1, hi=3.0)
     takeover_timeout_s: float = param(3.0, "Abort if offboard control is not confirmed by then.", lo=0.0, lo_open=True)
     frame_timeout_s: float = param(1.0, "Abort after this long without a usable camera frame.", lo=0.0, lo_open=True)
     telemetry_timeout_s: float = param(
@@ -291,6 +294,23 @@ class HeightConfig:
         "(a roof filling the view is not the ground).",
         lo=0.0, hi=100.0,
     )
+
+
+@dataclass(frozen=True)
+class OdometryConfig:
+    enabled: bool = param(
+        False,
+        "Visual odometry over the downward camera: with the position lost, the landing goes on, placed by how the ground moves in the "
+        "frames (with the autopilot's attitude and altitude) from the last good position, instead of aborting.",
+    )
+    max_blind_s: float = param(
+        2.0, "How long the odometry may go without an ok step (too little texture, blur) before the position counts as lost after all.", lo=0.0, hi=60.0
+    )
+    blend_s: float = param(3.0, "When the GPS comes back, the visual position is blended into the autopilot's over this long, without a jump.", lo=0.0, hi=60.0)
+    compare_window_s: float = param(
+        10.0, "While the GPS is good the odometry runs beside it from a fresh start every this long; the log gives its drift over each window.", lo=1.0, hi=600.0
+    )
+    min_inliers: int = param(15, "Fewer tracked ground corners than this that agree on the motion: the frame's step is not ok.", lo=3, hi=1000)
 
 
 @dataclass(frozen=True)
@@ -413,6 +433,7 @@ class Config:
     lander: LanderConfig = field(default_factory=LanderConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     height: HeightConfig = field(default_factory=HeightConfig)
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
     link: LinkConfig = field(default_factory=LinkConfig)
     triggers: TriggerConfig = field(default_factory=TriggerConfig)
     service: ServiceConfig = field(default_factory=ServiceConfig)

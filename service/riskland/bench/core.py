@@ -138,6 +138,40 @@ def run_height_bench(config: Config, frames: int, seed: int = 0, progress: bool 
     }
 
 
+def run_odometry_bench(config: Config, frames: int, seed: int = 0, progress: bool = True) -> dict[str, object]:
+    """The visual odometry per frame along the bench's flight path over the synthetic block
+    standing up (roofs and crowns give wrong measurements it must reject), and its drift over
+    the path, by the rendered truth."""
+    import time
+
+    from riskland.emulation.scene_camera import SceneCamera
+    from riskland.emulation.synthetic import SyntheticSpec, generate_scene
+    from riskland.perception.visual_odometry import OdometryParams, VisualOdometry
+
+    camera = CameraModel.from_config(config.camera)
+    scene_camera = SceneCamera(generate_scene(seed, SyntheticSpec(heights=True)), camera)
+    odometry = VisualOdometry(camera, OdometryParams(min_inliers=config.odometry.min_inliers))
+    start = flight_pose(0, frames, end_alt_m=10.0)
+    odometry.reset(start.north_m, start.east_m)
+    ms, ok = [], 0
+    for i in tqdm(range(frames), desc="odometry bench", unit="frame", disable=not progress, leave=False):
+        pose = flight_pose(i, frames, end_alt_m=10.0)
+        image = scene_camera.render(pose, i / 15.0).image
+        t0 = time.perf_counter()
+        step = odometry.update(image, i / 15.0, pose)
+        ms.append((time.perf_counter() - t0) * 1e3)
+        ok += step.ok
+    flown = float(np.hypot(pose.north_m - start.north_m, pose.east_m - start.east_m))
+    drift = float(np.hypot(step.north_m - pose.north_m, step.east_m - pose.east_m))
+    return {
+        "odometry_ms_median": round(float(np.median(ms)), 3),
+        "odometry_ms_p95": round(float(np.percentile(ms, 95)), 3),
+        "ok_share": round(ok / frames, 3),
+        "flown_m": round(flown, 2),
+        "drift_pct": round(100 * drift / flown, 3),
+    }
+
+
 def run_segment_bench(model_path: str | None, frames: int, threads: int, progress: bool = True) -> dict[str, object]:
     """Frame in, risk image out, at the camera's resolution; and the network alone per batch.
 
@@ -205,6 +239,7 @@ def bench_report(
     report["segment_ms_median"] = segment.pop("segment_ms_median")
     report["segmentation"] = segment
     report["heights"] = run_height_bench(config, min(frames, 150), seed, progress)
+    report["odometry"] = run_odometry_bench(config, min(frames, 150), seed, progress)
     if landings:
         report["emulation"] = run_emulation_bench(config, landings, seed, progress)
     return report
@@ -234,6 +269,10 @@ def format_report(report: dict[str, object]) -> str:
         f"2.5D (the synthetic block standing up; height cue at {hb['work_width_px']} px, planes {hb['sweep_heights_m']} m)",  # type: ignore[index]
         f"  scene camera   median {hb['render_2_5d_ms_median']:.2f} ms   p95 {hb['render_2_5d_ms_p95']:.2f} ms",  # type: ignore[index]
         f"  height cue     median {hb['height_cue_ms_median']:.2f} ms   p95 {hb['height_cue_ms_p95']:.2f} ms per estimate (one every {config_every} frames in flight)   share of pixels with a height {hb['height_known_share_median']:.2f}",  # type: ignore[index]
+    ]
+    vo = report["odometry"]
+    lines += [
+        f"  odometry       median {vo['odometry_ms_median']:.2f} ms   p95 {vo['odometry_ms_p95']:.2f} ms per frame   ok {vo['ok_share']:.2f}   drift {vo['drift_pct']:.2f}% of {vo['flown_m']:.1f} m flown",  # type: ignore[index]
     ]
     emulation = report.get("emulation")
     if emulation:

@@ -9,6 +9,8 @@ import math
 import sys
 
 from riskland.config import Config, PerceptionConfig, load_config
+from riskland.emulation.dynamics import DynamicsConfig, wind_from_spec
+from riskland.emulation.loop import FlightConfig
 from riskland.errors import RisklandError
 from riskland.perception import SHIPPED_MODEL
 
@@ -84,6 +86,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene) if args.scene else generate_scene(args.seed, SyntheticSpec(heights=args.heights))
     if args.height_cue:
         config = dataclasses.replace(config, height=dataclasses.replace(config.height, enabled=True))
+    config, flight = _flight_conditions(config, args)
     if scene.labels is None and perception.segmenter == "oracle":
         raise RisklandError(f"scene {scene.name!r} has no labels for the oracle to read: give it a labels image, or use the network")
     if args.static:
@@ -97,7 +100,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     segmenter = open_segmenter(perception)
     out = run_demo(
         scene, Pose.at(north, east, altitude), config, segmenter, Path(args.out),
-        seed=args.seed, controlled=not args.baseline, progress=not args.quiet,
+        seed=args.seed, controlled=not args.baseline, progress=not args.quiet, flight=flight,
     )
     r = out.result.summary()
     if not r["landed"]:
@@ -108,8 +111,36 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         verdict = "landed safely" if r["success"] else "landed on a hazard"
     hazard = "beyond 20 m" if r["nearest_hazard_m"] is None else f"{r['nearest_hazard_m']} m"
     print(f"{verdict}: touchdown at {r['touchdown_xy_m']} m after {r['time_s']} s (nearest hazard {hazard}), {r['wall_s']} s wall")
+    if r["without_gps_s"] is not None:
+        believed = "its position error unknown (it did not land)" if r["position_error_m"] is None else f"touching down {r['position_error_m']} m from where it believed"
+        print(f"flew {r['without_gps_s']} s without the GPS ({'on visual odometry' if config.odometry.enabled else 'aborted to the autopilot'}), {believed}")
     print(f"wrote {out.video}, {out.trajectory}, {out.summary}")
     return 0
+
+
+def _flight_conditions(config: Config, args: argparse.Namespace) -> tuple[Config, FlightConfig]:
+    """`--gps-loss-after`, `--odometry` and `--wind`: when the position goes, whether vision goes
+    on, and what pushes the vehicle off its spot when nothing holds it."""
+    after = args.gps_loss_after
+    if after is not None and not (math.isfinite(after) and after >= 0):
+        raise RisklandError(f"--gps-loss-after: seconds after the trigger, at least 0, got {after}")
+    if args.odometry:
+        config = dataclasses.replace(config, odometry=dataclasses.replace(config.odometry, enabled=True))
+    dynamics = DynamicsConfig()
+    if args.wind:
+        try:
+            dynamics = wind_from_spec(args.wind)
+        except ValueError as err:
+            raise RisklandError(str(err)) from None
+    return config, FlightConfig(gps_loss_after_s=after, dynamics=dynamics)
+
+
+def _add_flight_conditions(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--gps-loss-after", type=float, metavar="SECONDS",
+                        help="the autopilot loses its position this long after the trigger; its own estimate then drifts as dead reckoning does")
+    parser.add_argument("--odometry", action="store_true", help="land on visual odometry when the position is lost (odometry.enabled), instead of aborting")
+    parser.add_argument("--wind", metavar="SPEED[@DIRECTION]",
+                        help="a steady wind of SPEED m/s from DIRECTION degrees (clockwise from north; default 0), with gusts of a quarter of it")
 
 
 def add_demo(sub: argparse._SubParsersAction) -> None:
@@ -122,6 +153,7 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
     demo.add_argument("--static", action="store_true", help="freeze the scene at t = 0")
     demo.add_argument("--heights", action="store_true", help="the built-in scene stands up: roofs, crowns and parked cars have heights (2.5D)")
     demo.add_argument("--height-cue", action="store_true", help="read height from motion and make what stands up high risk (height.enabled)")
+    _add_flight_conditions(demo)
     demo.add_argument("--baseline", action="store_true", help="fly the uncontrolled baseline (random spot) instead")
     demo.add_argument("--model", help="segment with this network file (default: the shipped models/riskland-unet.onnx)")
     demo.add_argument("--oracle", action="store_true", help="read the scene's labels instead of segmenting (the upper bound)")
@@ -138,8 +170,10 @@ def _cmd_trials(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     configs = parse_configs(args.configs)
     config = dataclasses.replace(config, perception=_chosen_perception(config, args.oracle, args.model))
+    config, flight = _flight_conditions(config, args)
     command = "riskland trials " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["trials"] else "riskland trials"
-    paths = run_study(args.scenes, configs, args.trials, args.seed, args.truth, config, args.jobs, Path(args.out), command, progress=sys.stderr.isatty(), cluster=args.cluster)
+    paths = run_study(args.scenes, configs, args.trials, args.seed, args.truth, config, args.jobs, Path(args.out), command, progress=sys.stderr.isatty(), cluster=args.cluster,
+                      flight=flight)
     print((Path(args.out) / "table.md").read_text(), end="")
     for path in paths.values():
         print(f"wrote {path}")
@@ -167,6 +201,7 @@ def add_trials(sub: argparse._SubParsersAction) -> None:
     )
     trials.add_argument("--out", default="riskland-trials", help="output folder (default ./riskland-trials)")
     trials.add_argument("--config", help="TOML configuration (default: built-in defaults)")
+    _add_flight_conditions(trials)
     trials.set_defaults(func=_cmd_trials)
 
 

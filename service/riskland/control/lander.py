@@ -55,6 +55,7 @@ class Event(str, Enum):
     SPOT_CONSISTENT = "spot_consistent"
     SEARCH_TIMEOUT = "search_timeout"
     NO_SAFE_SPOT = "no_safe_spot"  # the view has offered no safe spot for lander.no_safe_spot_s
+    VISION_BLIND = "vision_blind"  # on vision, which has read no ground for odometry.max_blind_s: down where it is
 
 
 class Command(str, Enum):
@@ -76,6 +77,7 @@ TRANSITIONS: dict[State, dict[Event, State]] = {
     State.SEARCH: {
         **_FLYING_SAFETY,
         Event.TOUCHED_DOWN: State.LANDED,
+        Event.VISION_BLIND: State.TOUCHDOWN,
         Event.SPOT_CONSISTENT: State.DESCEND,
         # The no-spot policy acts inside SEARCH: it either accepts the best spot or climbs.
         Event.SEARCH_TIMEOUT: State.SEARCH,
@@ -84,6 +86,7 @@ TRANSITIONS: dict[State, dict[Event, State]] = {
     State.DESCEND: {
         **_FLYING_SAFETY,
         Event.TOUCHED_DOWN: State.LANDED,
+        Event.VISION_BLIND: State.TOUCHDOWN,
         Event.FINAL_ALTITUDE: State.TOUCHDOWN,
         Event.SPOT_LOST: State.SEARCH,
     },
@@ -102,6 +105,7 @@ EVENT_PRIORITY: tuple[Event, ...] = (
     Event.FRAME_TIMEOUT,
     Event.TAKEOVER_TIMEOUT,
     Event.TOUCHED_DOWN,
+    Event.VISION_BLIND,
     Event.FINAL_ALTITUDE,
     Event.OFFBOARD_CONFIRMED,
     Event.SPOT_LOST,
@@ -148,6 +152,9 @@ class LanderInput:
     failsafe: bool = False
     cancel: bool = False
     position_lost: bool = False  # the autopilot's position estimate has failed (GPS fix, EKF flags)
+    vision_position: bool = False  # the position is visual odometry's: no autopilot mode holds a spot now
+    coasting: bool = False  # ... and only its guess, through frames it cannot read: steer nowhere
+    vision_blind: bool = False  # ... for odometry.max_blind_s: stop steering and descend where it is
 
 
 @dataclass(frozen=True)
@@ -187,6 +194,9 @@ class Lander:
         self._t_frame = 0.0
         self._yaw_hold = 0.0
         self._hold_ne = np.zeros(2)
+        self._vision = False  # this step's position is visual
+        self._coasting = False  # ... and a guess
+        self._own_touchdown = False  # riskland flies the last metres itself (latched on entering TOUCHDOWN)
         self.warm_frames = 0
         """Frames folded into the memory in STANDBY since the vehicle last stood on the ground."""
 
@@ -201,6 +211,8 @@ class Lander:
             events.add(Event.CANCEL)
         if inp.position_lost:
             events.add(Event.POSITION_LOST)
+        if inp.vision_blind:
+            events.add(Event.VISION_BLIND)
         if tel is None or inp.t - tel.t > lc.telemetry_timeout_s:
             events.add(Event.TELEMETRY_LOST)
             return events
@@ -291,7 +303,10 @@ class Lander:
         if target is State.TAKEOVER:
             return Command.START_OFFBOARD
         if target is State.TOUCHDOWN:
-            return Command.LAND
+            # On vision no autopilot land mode holds the spot (ArduCopter's LAND holds none
+            # without GPS, PX4 refuses it): riskland sinks onto it itself.
+            self._own_touchdown = self._vision
+            return Command.NONE if self._own_touchdown else Command.LAND
         if target is State.ABORT:
             # Without telemetry the link itself may be down: stop commanding, and leave the
             # vehicle to the autopilot's own setpoint-loss failsafe.
@@ -311,16 +326,24 @@ class Lander:
         elif self._commit_ne is not None:
             target_ne = self._commit_ne
         rate = None
+        if self.state is State.TOUCHDOWN:
+            roll, pitch = self._steer(target_ne, tel, t)
+            setpoint = Setpoint.from_radians(roll, pitch, self._yaw_hold, -self.config.lander.touchdown_rate_m_s)
+            return setpoint, (float(target_ne[0]), float(target_ne[1])), 0.0
         if self.state is State.DESCEND and a is not None and self._consistent(a, tel):
             # A committed spot was never found clear, so it gets the slow rate.
             rate = descent_rate(self.config.descent, tel.altitude_m, a.clearance_m if self._commit_ne is None else 0.0)
         descending = rate is not None
         target_alt = self.descent.update(descending, tel.altitude_m, t, rate)
-        position = np.array([tel.north_m, tel.east_m])
-        roll, pitch = self.horizontal.update(target_ne, position, tel.yaw_rad, t)
+        roll, pitch = self._steer(target_ne, tel, t)
         climb = self.altitude.update(target_alt, tel.altitude_m, t, sink_limit_m_s(rate))
         setpoint = Setpoint.from_radians(roll, pitch, self._yaw_hold, climb)
         return setpoint, (float(target_ne[0]), float(target_ne[1])), target_alt
+
+    def _steer(self, target_ne: np.ndarray, tel: Telemetry, t: float) -> tuple[float, float]:
+        if self._coasting:
+            return self.horizontal.hold()
+        return self.horizontal.update(target_ne, np.array([tel.north_m, tel.east_m]), tel.yaw_rad, t)
 
     # -- the warm memory ----------------------------------------------------------------------
     def _warm(self, frame: RiskFrame | None, rejected: list[str]) -> None:
@@ -346,6 +369,7 @@ class Lander:
     # -- the step -----------------------------------------------------------------------------
     def step(self, inp: LanderInput) -> LanderDecision:
         rejected: list[str] = []
+        self._vision, self._coasting = inp.vision_position, inp.coasting
         if inp.telemetry is not None:
             problem = inp.telemetry.problem()
             if problem:
@@ -376,7 +400,7 @@ class Lander:
 
         tick = self._timer()
         setpoint, target_ne, target_alt = (None, None, None)
-        if self.state in CONTROLLING:
+        if self.state in CONTROLLING or (self.state is State.TOUCHDOWN and self._own_touchdown):
             setpoint, target_ne, target_alt = self._control(inp.t)
         timings = dict(new_frame.timings_ms) if new_frame else {}
         timings["control"] = (self._timer() - tick) * 1e3

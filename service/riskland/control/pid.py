@@ -62,8 +62,14 @@ class PIDController:
             self._last_t, self._last_y = t, measurement
         return g.kp * error + self.integral - g.kd * self.rate
 
+    def pause(self) -> None:
+        """The measurement is gone for a while: the next update starts its derivative afresh
+        instead of reading the gap's jump as a rate."""
+        self._last_t, self.rate = None, 0.0
+
 
 DRIFT_TAU_S = 1.0
+HOLD_TAU_S = 2.0
 
 
 class HorizontalController:
@@ -97,6 +103,8 @@ class HorizontalController:
         self.drift_ne = np.zeros(2)
         """The velocity averaged over DRIFT_TAU_S: gusts average out of it, a chase does not."""
         self._last_t: float | None = None
+        self._mean_tilt = np.zeros(2)  # (roll, pitch) averaged over HOLD_TAU_S
+        self._t_tilt: float | None = None
 
     def update(self, target_ne: np.ndarray, position_ne: np.ndarray, yaw_rad: float, t: float) -> tuple[float, float]:
         error = np.asarray(target_ne, float) - np.asarray(position_ne, float)
@@ -123,7 +131,21 @@ class HorizontalController:
         magnitude = math.hypot(pitch, roll)
         if magnitude > self.tilt_limit_rad:
             pitch, roll = pitch * self.tilt_limit_rad / magnitude, roll * self.tilt_limit_rad / magnitude
+        if dt_tilt := (t - self._t_tilt if self._t_tilt is not None else 0.0):
+            self._mean_tilt += dt_tilt / (HOLD_TAU_S + dt_tilt) * (np.array([roll, pitch]) - self._mean_tilt)
+        self._t_tilt = t
         return roll, pitch
+
+
+    def hold(self) -> tuple[float, float]:
+        """Roll and pitch with no position to steer by: the tilt steered, averaged over the last
+        HOLD_TAU_S, which is what held the vehicle against the wind (the steering's own pushes
+        average out of it). Steering on a frozen position instead would wind the vehicle up
+        toward a target it believes it never reaches; the last tilt alone carries its push on."""
+        for axis in (self.north, self.east):
+            axis.pause()
+        self._last_t = None
+        return float(self._mean_tilt[0]), float(self._mean_tilt[1])
 
 
 class AltitudeController:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,6 +33,25 @@ class DynamicsConfig:
     gust_tau_s: float = 2.0
     position_noise_m: float = 0.0
     attitude_noise_rad: float = 0.0
+
+
+GUST_SHARE = 0.25  # a --wind's gusts: their standard deviation, as a share of its mean speed
+
+
+def wind_from_spec(spec: str, base: DynamicsConfig = DynamicsConfig()) -> DynamicsConfig:
+    """`SPEED[@DIRECTION]`: a steady wind of SPEED m/s from DIRECTION degrees (where it blows
+    from, clockwise from north, as a weather report and ArduPilot's SIM_WIND_DIR give it; 0 by
+    default), with Ornstein-Uhlenbeck gusts of GUST_SHARE of the speed over `gust_tau_s`."""
+    speed_text, _, direction_text = spec.partition("@")
+    try:
+        speed, direction = float(speed_text), float(direction_text or 0.0)
+    except ValueError:
+        raise ValueError(f"--wind: SPEED[@DIRECTION] in m/s and degrees, e.g. 4@270, got {spec!r}") from None
+    if not (math.isfinite(speed) and math.isfinite(direction) and 0 <= speed <= 30):
+        raise ValueError(f"--wind: a speed from 0 to 30 m/s and a finite direction, got {spec!r}")
+    blows_to = math.radians(direction + 180.0)
+    wind = (speed * math.cos(blows_to), speed * math.sin(blows_to))
+    return replace(base, wind_ne_m_s=wind, gust_sigma_m_s=GUST_SHARE * speed)
 
 
 @dataclass

@@ -29,6 +29,7 @@ from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import load_risk_table, risk_lut
 from riskland.perception.height_cue import HeightCue
 from riskland.perception.parallax import HeightEstimate
+from riskland.perception.visual_position import PositionState, VisualPosition
 
 
 class Segmenter(Protocol):
@@ -43,6 +44,7 @@ class FlightConfig:
     perception_every: int = 2
     t_max_s: float = 180.0
     dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+    gps_loss_after_s: float | None = None  # the autopilot loses its position this long after the trigger
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,7 @@ class FlightStep:
     view: CameraView | None  # the camera frame, on perception steps
     risk: np.ndarray | None
     heights: HeightEstimate | None = None  # the height cue's estimate, where it runs
+    position: PositionState | None = None  # what the lander's position rests on, where the odometry runs
 
 
 @dataclass
@@ -71,6 +74,9 @@ class LandingResult:
     steps: int
     trajectory: np.ndarray  # (n, 4): t, north, east, altitude of the true pose
     decisions: list[LanderDecision]
+    position_error_m: float | None = None  # how far from the true touchdown riskland believed it touched down
+    without_gps_s: float | None = None  # flown without the autopilot's position (None: it was never lost)
+    believed: np.ndarray | None = None  # (n, 5): t, north, east the lander flew by, and the autopilot's own north, east
 
     def summary(self) -> dict[str, object]:
         """The record `summary.json` holds; distances to the centimetre, times to the step."""
@@ -89,6 +95,8 @@ class LandingResult:
             "final_state": self.final_state,
             "wall_s": round(self.wall_s, 3),
             "steps": self.steps,
+            "position_error_m": cm(self.position_error_m),
+            "without_gps_s": None if self.without_gps_s is None else round(self.without_gps_s, 2),
         }
 
 
@@ -110,16 +118,29 @@ def fly_landing(
     vehicle = EmulatedVehicle(start, flight.dynamics, seed, scene.surface_height_m)
     lander = Lander(config, camera) if controlled else UncontrolledLander(config, camera, np.random.default_rng(seed))
     height_cue = HeightCue(config.height, camera) if config.height.enabled and controlled else None
+    visual = VisualPosition(config.odometry, camera) if config.odometry.enabled and controlled else None
     depth_noise = np.random.default_rng([seed, 3])
     dt = 1.0 / flight.rate_hz
-    trajectory, decisions = [], []
-    frames, touchdown_t = 0, None
+    trajectory, decisions, believed = [], [], []
+    frames, touchdown_t, t_lost = 0, None, None
     for i in range(int(flight.t_max_s * flight.rate_hz) + 1):
         t = i * dt
+        if flight.gps_loss_after_s is not None and t >= flight.gps_loss_after_s and t_lost is None:
+            vehicle.lose_position()
+            t_lost = t
+        lost = t_lost is not None
         telemetry = vehicle.telemetry(t)
-        view = risk = frame = heights = None
-        if controlled and i % flight.perception_every == 0 and not vehicle.landed:
+        view = risk = frame = heights = position = None
+        perceive = controlled and i % flight.perception_every == 0 and not vehicle.landed
+        if perceive:
             view = scene_camera.render(vehicle.pose, t)
+        if visual is not None:
+            if view is not None:
+                visual.on_frame(view.image, t, telemetry, lost)
+            reported = telemetry
+            telemetry, position = visual.correct(telemetry, lost)
+            believed.append((t, telemetry.north_m, telemetry.east_m, reported.north_m, reported.east_m))
+        if perceive:
             risk = segmenter.risk(view)
             seen_from = telemetry.pose()
             if height_cue is not None:
@@ -127,11 +148,15 @@ def fly_landing(
                 risk, heights = height_cue.raise_risk(risk, view.image, seen_from, t, config.risk.high_level, depth)
             frame = RiskFrame(t, risk, seen_from)
             frames += 1
-        decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0)))
+        position_lost = lost and position is None  # without the odometry: nothing places the vehicle
+        vision = lost and position is not None
+        source = position.source if vision else "gps"
+        decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0), position_lost=position_lost, vision_position=vision,
+                                           coasting=source in ("coast", "lost"), vision_blind=source == "lost"))
         decisions.append(decision)
         trajectory.append((t, vehicle.pose.north_m, vehicle.pose.east_m, vehicle.pose.altitude_m))
         if observer is not None:
-            observer(FlightStep(t, vehicle.pose, decision, view, risk, heights))
+            observer(FlightStep(t, vehicle.pose, decision, view, risk, heights, position))
         if vehicle.landed:
             touchdown_t = t
             break
@@ -141,6 +166,9 @@ def fly_landing(
         vehicle.step(decision.setpoint, dt)
 
     touchdown = (vehicle.pose.north_m, vehicle.pose.east_m) if vehicle.landed else None
+    error = None
+    if touchdown is not None and t_lost is not None:
+        error = float(np.hypot(telemetry.north_m - touchdown[0], telemetry.east_m - touchdown[1]))
     success, nearest, level = (False, None, None) if scene.labels is not None else (None, None, None)
     if touchdown is not None and scene.labels is not None:
         truth = touchdown_truth(scene, touchdown_t or 0.0, touchdown, risk_lut(load_risk_table(config.perception.risk_table or None)), config.risk.high_level)
@@ -158,6 +186,9 @@ def fly_landing(
         steps=len(decisions),
         trajectory=np.array(trajectory),
         decisions=decisions,
+        position_error_m=error,
+        without_gps_s=None if t_lost is None else decisions[-1].t - t_lost,
+        believed=np.array(believed) if believed else None,
     )
 
 

@@ -40,10 +40,10 @@ def run_demo(
     seed: int = 0,
     controlled: bool = True,
     progress: bool = True,
+    flight: FlightConfig = FlightConfig(),
 ) -> DemoOutputs:
     out_dir.mkdir(parents=True, exist_ok=True)
     camera = CameraModel.from_config(config.camera)
-    flight = FlightConfig()
     fps = flight.rate_hz / flight.perception_every
     video = VideoWriter(out_dir / "landing.mp4", frame_size(camera), fps)
     bar = tqdm(desc="emulated flight", unit=" s", total=None, disable=not progress, bar_format="{desc}: {n:.1f}{unit} {postfix}")
@@ -77,5 +77,10 @@ def run_demo(
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     verdict = {True: "success", False: "FAILED", None: "no labels to judge by"}[result.success]
     title = f"{scene.name}: {verdict}, {result.time_s or float('nan'):.1f} s, nearest hazard {result.nearest_hazard_m if result.nearest_hazard_m is not None else float('inf'):.1f} m"
-    plot_trajectory(scene, result.trajectory, result.touchdown_ne, result.success, out_dir / "trajectory.png", title)
+    believed = None
+    if result.believed is not None and flight.gps_loss_after_s is not None:
+        believed = result.believed[result.believed[:, 0] >= flight.gps_loss_after_s]
+    if result.position_error_m is not None:
+        title += f"\n{result.without_gps_s:.1f} s without GPS; it touched down {result.position_error_m:.2f} m from where it believed"
+    plot_trajectory(scene, result.trajectory, result.touchdown_ne, result.success, out_dir / "trajectory.png", title, believed)
     return DemoOutputs(out_dir / "landing.mp4", out_dir / "trajectory.png", out_dir / "summary.json", result)

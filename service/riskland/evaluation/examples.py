@@ -30,12 +30,13 @@ class ExampleLanding:
     result: LandingResult
 
 
-def example_landing(scene: Scene, start: Pose, config: Config, segmenter: Segmenter, *, name: str, trial: int, controlled: bool, seed: int) -> ExampleLanding:
+def example_landing(scene: Scene, start: Pose, config: Config, segmenter: Segmenter, *, name: str, trial: int, controlled: bool, seed: int,
+                    flight: FlightConfig = FlightConfig()) -> ExampleLanding:
     """Fly the trial again (the same seed flies the same landing) and keep a frame a second;
     the strip shows MOMENTS of them evenly spread, the last near touchdown."""
     camera = CameraModel.from_config(config.camera)
     scene_camera = SceneCamera(scene, camera)
-    rate_hz = FlightConfig().rate_hz  # fly_landing's own step rate
+    rate_hz = flight.rate_hz  # fly_landing's own step rate
     every = round(EVERY_S * rate_hz)
     kept: list[np.ndarray] = []
 
@@ -47,7 +48,7 @@ def example_landing(scene: Scene, start: Pose, config: Config, segmenter: Segmen
         frame = annotate(view.image, step.risk, step.decision, camera, step.pose, config.stabilizer.tau_m)
         kept.append(cv2.resize(frame, (WIDTH_PX, round(frame.shape[0] * WIDTH_PX / frame.shape[1])), interpolation=cv2.INTER_AREA))
 
-    result = fly_landing(scene, start, config, segmenter, controlled=controlled, seed=seed, observer=observe)
+    result = fly_landing(scene, start, config, segmenter, controlled=controlled, flight=flight, seed=seed, observer=observe)
     picks = np.unique(np.linspace(0, len(kept) - 1, MOMENTS).round().astype(int))
     gap = np.full((kept[0].shape[0], 6, 3), 255, np.uint8)
     tiles = [tile for i in picks for tile in (kept[i], gap)][:-1]

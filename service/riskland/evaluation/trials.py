@@ -132,8 +132,8 @@ def plan(scenes: dict[str, Scene], configs: list[str], trials: int, seed: int, c
 class _Judge:
     """One process's scenes, segmenter and reference; each trial's row."""
 
-    def __init__(self, config: Config, truth: str) -> None:
-        self.config, self.truth = config, truth
+    def __init__(self, config: Config, truth: str, flight: FlightConfig = FlightConfig()) -> None:
+        self.config, self.truth, self.flight = config, truth, flight
         self.camera = CameraModel.from_config(config.camera)
         self.segmenter = open_segmenter(config.perception)
         self.lut = risk_lut(load_risk_table(config.perception.risk_table or None))
@@ -167,7 +167,8 @@ class _Judge:
         """The trial flown again, as the report's example of its configuration."""
         dynamic, controlled = CONFIGS[trial.config]
         scene = self.scene(trial.scene, dynamic)
-        return example_landing(scene, Pose.at(*trial.start), self.config, self.segmenter, name=trial.config, trial=trial.index, controlled=controlled, seed=trial.flight_seed)
+        return example_landing(scene, Pose.at(*trial.start), self.config, self.segmenter, name=trial.config, trial=trial.index, controlled=controlled, seed=trial.flight_seed,
+                               flight=self.flight)
 
     def run(self, trial: Trial) -> dict[str, object]:
         dynamic, controlled = CONFIGS[trial.config]
@@ -191,7 +192,7 @@ class _Judge:
 
         north, east, altitude, yaw = trial.start
         start = Pose.at(north, east, altitude, yaw)
-        result = fly_landing(scene, start, self.config, self.segmenter, controlled=controlled, seed=trial.flight_seed, observer=observe)
+        result = fly_landing(scene, start, self.config, self.segmenter, controlled=controlled, flight=self.flight, seed=trial.flight_seed, observer=observe)
         row: dict[str, object] = {
             "scene": scene.name, "config": trial.config, "trial": trial.index, "flight_seed": trial.flight_seed,
             "start_north_m": round(north, 2), "start_east_m": round(east, 2), "start_altitude_m": round(altitude, 2),
@@ -216,6 +217,8 @@ class _Judge:
             **{f"{state.value.lower()}_s": round(sum(d.state is state for d in result.decisions) / FlightConfig().rate_hz, 2) for state in (State.SEARCH, State.DESCEND, State.TOUCHDOWN)},
             search_timeouts=sum(d.event is Event.SEARCH_TIMEOUT for d in result.decisions),
             no_safe_spot=sum(d.event is Event.NO_SAFE_SPOT for d in result.decisions),  # the wait ended early
+            position_error_m=round(result.position_error_m, 3) if result.position_error_m is not None else None,
+            without_gps_s=round(result.without_gps_s, 2) if result.without_gps_s is not None else None,
             wall_s=round(result.wall_s, 2),
         )
         return row
@@ -224,10 +227,10 @@ class _Judge:
 _JUDGE: _Judge | None = None
 
 
-def _start_worker(config: Config, truth: str) -> None:
+def _start_worker(config: Config, truth: str, flight: FlightConfig) -> None:
     global _JUDGE
     cv2.setNumThreads(1)  # one trial per core: no oversubscription
-    _JUDGE = _Judge(config, truth)
+    _JUDGE = _Judge(config, truth, flight)
 
 
 def _run_in_worker(trial: Trial) -> dict[str, object]:
@@ -238,12 +241,12 @@ def _run_in_worker(trial: Trial) -> dict[str, object]:
 _THREAD_JUDGES = threading.local()
 
 
-def _run_on_dask_worker(trial: Trial, config: Config, truth: str) -> dict[str, object]:
+def _run_on_dask_worker(trial: Trial, config: Config, truth: str, flight: FlightConfig = FlightConfig()) -> dict[str, object]:
     """A Dask task: a worker runs tasks in threads, so each thread keeps a judge of its own."""
     judge = getattr(_THREAD_JUDGES, "judge", None)
-    if judge is None or (judge.config, judge.truth) != (config, truth):
+    if judge is None or (judge.config, judge.truth, judge.flight) != (config, truth, flight):
         cv2.setNumThreads(1)
-        judge = _THREAD_JUDGES.judge = _Judge(config, truth)
+        judge = _THREAD_JUDGES.judge = _Judge(config, truth, flight)
     return judge.run(trial)
 
 
@@ -261,23 +264,23 @@ def connect_cluster(address: str):  # -> distributed.Client
         raise RisklandError(f"--cluster: no Dask scheduler answers at {address} ({err})") from None
 
 
-def run_trials(trials: list[Trial], config: Config, truth: str, jobs: int, cluster=None) -> Iterator[dict[str, object]]:  # noqa: ANN001
+def run_trials(trials: list[Trial], config: Config, truth: str, jobs: int, cluster=None, flight: FlightConfig = FlightConfig()) -> Iterator[dict[str, object]]:  # noqa: ANN001
     """The rows, in the order of `trials`: from the Dask `cluster` (a connected client) if
     given, else from `jobs` processes (1: this one)."""
     single = replace(config, perception=replace(config.perception, threads=1))
     if cluster is not None:
-        futures = cluster.map(_run_on_dask_worker, trials, config=single, truth=truth, pure=False)
+        futures = cluster.map(_run_on_dask_worker, trials, config=single, truth=truth, flight=flight, pure=False)
         for future in futures:
             yield future.result()
         return
     if jobs <= 1:
-        judge = _Judge(config, truth)
+        judge = _Judge(config, truth, flight)
         yield from map(judge.run, trials)
         return
     # Spawned, not forked: a fork inherits OpenCV's and onnxruntime's thread pools mid-use, and
     # the children hang on their locks.
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_start_worker, initargs=(single, truth)) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_start_worker, initargs=(single, truth, flight)) as pool:
         yield from pool.map(_run_in_worker, trials)
 
 
@@ -293,6 +296,7 @@ def run_study(
     command: str,
     progress: bool = True,
     cluster: str | None = None,
+    flight: FlightConfig = FlightConfig(),
 ) -> dict[str, Path]:
     """Check everything, fly every trial (in `jobs` local processes, or on the Dask scheduler at
     `cluster`), and write the four outputs; their paths."""
@@ -325,7 +329,7 @@ def run_study(
     client = connect_cluster(cluster) if cluster else None
     try:
         with tqdm(total=len(study), desc="trials", unit="landing", disable=not progress) as bar:
-            for row in run_trials(study, config, truth, jobs, client):
+            for row in run_trials(study, config, truth, jobs, client, flight):
                 rows.append(row)
                 tally = wins[str(row["config"])]
                 tally[0] += bool(row["success"])
@@ -338,7 +342,7 @@ def run_study(
     out_dir.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out_dir / "results.csv")  # the trials are on disk before anything more can fail
     # The report's examples: each configuration's first trial over the first scene, flown again.
-    judge = _Judge(config, truth)
+    judge = _Judge(config, truth, flight)
     firsts = [trial for trial in study if trial.scene == scenes[0] and trial.index == 0]
     examples = [judge.example(trial) for trial in tqdm(firsts, desc="example landings", unit="landing", disable=not progress, leave=False)]
     return write_report(rows, summarize(rows), judged_by, {s.name: s for s in given.values()}, out_dir, command, examples)

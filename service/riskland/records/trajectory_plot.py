@@ -17,10 +17,14 @@ from riskland.emulation.scene import Scene  # noqa: E402
 
 
 def plot_trajectory(
-    scene: Scene, trajectory: np.ndarray, touchdown_ne: tuple[float, float] | None, success: bool | None, path: Path, title: str
+    scene: Scene, trajectory: np.ndarray, touchdown_ne: tuple[float, float] | None, success: bool | None, path: Path, title: str,
+    believed: np.ndarray | None = None,
 ) -> None:
     """The path over the scene, coloured by altitude, with the start and touchdown marked.
-    `trajectory` is (n, 4): t, north, east, altitude, in the scene's frame."""
+    `trajectory` is (n, 4): t, north, east, altitude, in the scene's frame. `believed` (n, 5:
+    t, north, east, and the autopilot's own north, east), where given, is the track the lander
+    flew by without the GPS, drawn dashed beside the true one from where the GPS was lost, with
+    the autopilot's dead reckoning dotted."""
     north, east, alt = trajectory[:, 1], trajectory[:, 2], trajectory[:, 3]
     margin = 25.0
     n0, n1 = north.min() - margin, north.max() + margin
@@ -42,6 +46,10 @@ def plot_trajectory(
     ax.add_collection(line)
     fig.colorbar(line, ax=ax, fraction=0.046, pad=0.04, label="altitude (m)")
     ax.plot(east[0], north[0], "o", color="white", markeredgecolor="black", markersize=9, label="failsafe")
+    if believed is not None and len(believed):
+        ax.plot(believed[:, 4], believed[:, 3], ":", color="red", linewidth=1.8, label="the autopilot's own estimate (dead reckoning)")
+        ax.plot(believed[:, 2], believed[:, 1], "--", color="cyan", linewidth=1.6, label="visual odometry (what it flew by)")
+        ax.plot(believed[0, 2], believed[0, 1], "X", color="cyan", markeredgecolor="black", markersize=10, label="GPS lost")
     if touchdown_ne is not None:
         colour = {True: "lime", False: "red", None: "white"}[success]
         ax.plot(touchdown_ne[1], touchdown_ne[0], "*", color=colour, markeredgecolor="black", markersize=18, label="touchdown")

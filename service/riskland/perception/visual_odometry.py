@@ -1,0 +1,195 @@
+"""Visual odometry over the downward camera: how far the vehicle has moved over the ground,
+from the frames and the attitude and altitude the autopilot still reports without its GPS.
+
+The ground is taken as the plane z = 0 under the vehicle, `altitude_m` above it. A corner seen
+at pixel x₁ in the keyframe and x₂ now is one ground point G, so with the camera's rays r₁, r₂
+written in the world (the attitude turns them),
+
+    G = C₁ + h₁ r₁ / r₁,down = C₂ + h₂ r₂ / r₂,down  ⇒  C₂ − C₁ = off(x₁) − off(x₂),
+
+where off(x) is the horizontal offset from the vehicle to where x's ray meets the ground. Every
+tracked corner is then one closed-form measurement of the displacement; the attitude is the
+autopilot's, so rotation costs nothing. A corner on a roof or a crown h up measures the
+displacement wrong by h/altitude of its own image motion, so the estimate is the median, then
+the mean of the corners near it (3 MADs, at least 2 ground pixels), and its 1σ is their spread
+over √n. Corners are found (Shi-Tomasi) in a keyframe and followed by pyramidal Lucas-Kanade
+from the keyframe itself, started from where the predicted motion puts them and checked by a
+track back; a new keyframe is taken once fewer than half of its corners still hold. Tracking
+from the keyframe, not frame to frame, keeps the error from adding up at the frame rate.
+
+Too few corners (water, a uniform roof, blur, the dark) or too wide a spread makes a step not
+`ok`, with its reason; the caller decides what a flight does then. Pure: frames, times and
+poses in, estimates out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from riskland.geometry import CameraModel, Pose
+
+
+@dataclass(frozen=True)
+class OdometryParams:
+    max_corners: int = 150
+    corner_quality: float = 0.01  # Shi-Tomasi, relative to the strongest corner
+    min_corner_distance_px: int = 10
+    window_px: int = 15
+    pyramid_levels: int = 2
+    max_roundtrip_px: float = 0.5  # a track that does not come back within this is dropped
+    min_inliers: int = 15  # fewer corners that agree: the step is not ok
+    max_sigma_m: float = 0.05  # 1σ of one step's displacement above this: not ok
+    rekey_fraction: float = 0.5  # a new keyframe once fewer of its corners than this hold
+    coast_tau_s: float = 0.5  # through frames it cannot read, the last velocity fades over this
+
+
+@dataclass(frozen=True)
+class OdometryStep:
+    """One frame's estimate. The position is in the local NED frame the odometry was started in."""
+
+    t: float
+    north_m: float
+    east_m: float
+    velocity_ne_m_s: tuple[float, float]
+    sigma_m: float  # 1σ of the displacement from the keyframe (inf when not ok)
+    tracked: int  # corners followed from the keyframe
+    inliers: int  # of them, the ones that agree on the displacement
+    ok: bool
+    reason: str = ""  # why not ok
+
+    @property
+    def position_ne(self) -> np.ndarray:
+        return np.array([self.north_m, self.east_m])
+
+
+@dataclass
+class _Keyframe:
+    gray: np.ndarray
+    corners: np.ndarray  # (n, 2) pixels
+    ground_offset: np.ndarray  # (n, 2) off(x₁): the corners' ground points from the vehicle
+    position: np.ndarray  # the vehicle's (north, east) when it was taken
+
+
+class VisualOdometry:
+    def __init__(self, camera: CameraModel, params: OdometryParams = OdometryParams()) -> None:
+        self.camera, self.params = camera, params
+        self._key: _Keyframe | None = None
+        self._last: OdometryStep | None = None
+        self._origin = np.zeros(2)
+
+    def reset(self, north_m: float, east_m: float) -> None:
+        """Start over at a known position (the autopilot's last good one); the next frame keys."""
+        self._key, self._last, self._origin = None, None, np.array([north_m, east_m], float)
+
+    @property
+    def last(self) -> OdometryStep | None:
+        return self._last
+
+    def update(self, image: np.ndarray, t: float, pose: Pose) -> OdometryStep:
+        """The frame `image` (BGR or grey, the camera's size) seen at `t` from `pose`, of which
+        only the attitude and the altitude are used."""
+        gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        level = Pose(0.0, 0.0, pose.down_m, pose.roll_rad, pose.pitch_rad, pose.yaw_rad)
+        last = self._last
+        if self._key is None or last is None:
+            position = self._origin if last is None else last.position_ne
+            return self._keyed(gray, level, self._step(t, position, 0.0, 0, 0, True, "keyframe"))
+        key = self._key
+        predicted = last.position_ne + np.array(last.velocity_ne_m_s) * (t - last.t)
+        guess = self.camera.ground_to_image(_shifted(level, predicted - key.position), key.ground_offset)
+        tracked, found = self._track(key.gray, gray, key.corners, guess)
+        if tracked.shape[0] < self.params.min_inliers:
+            return self._keyed(gray, level, self._coast(t, int(found.sum()), 0, f"{int(found.sum())} corners tracked"))
+        displacement = key.ground_offset[found] - ground_offsets(self.camera, level, tracked)
+        inside = np.isfinite(displacement).all(axis=1)
+        estimate, sigma, inliers = _robust_mean(displacement[inside], self.camera.gsd_m(level.altitude_m))
+        reason = ""
+        if inliers < self.params.min_inliers:
+            reason = f"{inliers} corners agree"
+        elif sigma > self.params.max_sigma_m:
+            reason = f"σ {sigma:.2f} m"
+        if reason:
+            return self._keyed(gray, level, self._coast(t, int(found.sum()), inliers, reason))
+        step = self._step(t, key.position + estimate, sigma, int(found.sum()), inliers, True, "")
+        if inliers < self.params.rekey_fraction * key.corners.shape[0]:
+            return self._keyed(gray, level, step)
+        self._last = step
+        return step
+
+    # -- parts --------------------------------------------------------------------------------
+    def _step(self, t: float, position: np.ndarray, sigma: float, tracked: int, inliers: int, ok: bool, reason: str) -> OdometryStep:
+        last = self._last
+        velocity = (0.0, 0.0)
+        if last is not None and t > last.t:
+            v = (position - last.position_ne) / (t - last.t)
+            velocity = (float(v[0]), float(v[1]))
+        return OdometryStep(t, float(position[0]), float(position[1]), velocity, float(sigma), tracked, inliers, ok, reason)
+
+    def _coast(self, t: float, tracked: int, inliers: int, reason: str) -> OdometryStep:
+        """A frame it cannot read: on from the last estimate at a velocity that fades over
+        `coast_tau_s`. Over a spot the vehicle holds, a stale velocity carried on would walk the
+        believed position off it, and the controller the vehicle after it."""
+        last = self._last
+        assert last is not None
+        tau, dt = self.params.coast_tau_s, max(t - last.t, 0.0)
+        fade = float(np.exp(-dt / tau))
+        v = np.array(last.velocity_ne_m_s)
+        position = last.position_ne + v * tau * (1.0 - fade)
+        return OdometryStep(t, float(position[0]), float(position[1]), (float(v[0] * fade), float(v[1] * fade)), np.inf, tracked, inliers, False, reason)
+
+    def _keyed(self, gray: np.ndarray, level: Pose, step: OdometryStep) -> OdometryStep:
+        """Take this frame as the keyframe, at the step's position; returns the step."""
+        p = self.params
+        corners = cv2.goodFeaturesToTrack(gray, p.max_corners, p.corner_quality, p.min_corner_distance_px)
+        corners = np.zeros((0, 2), np.float32) if corners is None else corners.reshape(-1, 2)
+        offset = ground_offsets(self.camera, level, corners)
+        keep = np.isfinite(offset).all(axis=1)
+        self._key = _Keyframe(gray, corners[keep], offset[keep], step.position_ne)
+        self._last = step
+        return step
+
+    def _track(self, key: np.ndarray, gray: np.ndarray, corners: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The corners found again in `gray`, and which of the keyframe's they are."""
+        p = self.params
+        if corners.shape[0] == 0:
+            return np.zeros((0, 2), np.float32), np.zeros(0, bool)
+        start = np.where(np.isfinite(guess), guess, corners).astype(np.float32)
+        lk = {"winSize": (p.window_px, p.window_px), "maxLevel": p.pyramid_levels,
+              "criteria": (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03)}
+        forward, status, _ = cv2.calcOpticalFlowPyrLK(key, gray, corners, start.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
+        back, status_back, _ = cv2.calcOpticalFlowPyrLK(gray, key, forward, corners.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
+        h, w = gray.shape
+        inside = (forward[:, 0] >= 0) & (forward[:, 0] <= w - 1) & (forward[:, 1] >= 0) & (forward[:, 1] <= h - 1)
+        found = status.ravel().astype(bool) & status_back.ravel().astype(bool) & inside
+        found &= np.linalg.norm(back - corners, axis=1) <= p.max_roundtrip_px
+        return forward[found], found
+
+
+def ground_offsets(camera: CameraModel, pose: Pose, px: np.ndarray) -> np.ndarray:
+    """off(x): where each pixel's ray meets the ground, from the point straight below the
+    vehicle, (north, east) in metres; NaN at or above the horizon. Only the attitude and the
+    altitude of `pose` count. A ground point seen at x₁ and then at x₂ moved the vehicle by
+    off₁(x₁) − off₂(x₂)."""
+    return camera.image_to_ground(Pose(0.0, 0.0, pose.down_m, pose.roll_rad, pose.pitch_rad, pose.yaw_rad), np.asarray(px, float))
+
+
+def _shifted(level: Pose, ne: np.ndarray) -> Pose:
+    return Pose(float(ne[0]), float(ne[1]), level.down_m, level.roll_rad, level.pitch_rad, level.yaw_rad)
+
+
+def _robust_mean(samples: np.ndarray, gsd_m: float) -> tuple[np.ndarray, float, int]:
+    """The mean of the samples near their median, its 1σ (spread over √n) and their count."""
+    if samples.shape[0] == 0:
+        return np.zeros(2), np.inf, 0
+    median = np.median(samples, axis=0)
+    distance = np.linalg.norm(samples - median, axis=1)
+    mad = 1.4826 * float(np.median(distance))
+    near = samples[distance <= max(3.0 * mad, 2.0 * gsd_m)]
+    n = near.shape[0]
+    if n < 2:
+        return median, np.inf, n
+    spread = float(np.sqrt(np.mean(np.sum((near - near.mean(axis=0)) ** 2, axis=1)) / 2))
+    return near.mean(axis=0), spread / np.sqrt(n), n

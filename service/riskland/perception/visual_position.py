@@ -1,0 +1,113 @@
+"""The position the lander flies by: the autopilot's while it has one, the visual odometry's from
+the moment it is lost, and back to the autopilot's without a jump when it returns.
+
+- GPS good: the odometry runs beside the autopilot from a fresh start every
+  `compare_window_s`, and `drift_m` says how far apart the two came over the window. That is
+  how a user sees, before an emergency, whether vision can be trusted over this ground.
+- Lost: the visual track is pinned to the autopilot's last good position at the loss, and the
+  telemetry the lander gets carries the visual position and velocity, extrapolated from the
+  last frame to the sample's time. The autopilot's own drifting estimate is not used.
+- Vision blind (no ok step: too little texture, blur, the dark): the position coasts on the
+  odometry's guess, and the lander steers nowhere but holds the wind's share of its tilt. For
+  `max_blind_s` of it the position counts as lost after all, and the lander does what it does
+  without one.
+- Back: the visual position's offset from the autopilot's fades to zero over `blend_s`.
+
+Pure: frames, telemetry and times in, telemetry out.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from riskland.config import OdometryConfig
+from riskland.geometry import CameraModel
+from riskland.perception.visual_odometry import OdometryParams, OdometryStep, VisualOdometry
+from riskland.telemetry import Telemetry
+
+
+@dataclass(frozen=True)
+class PositionState:
+    """What the lander's position rests on now, for the log and the operator."""
+
+    source: str  # "gps", "vision", "coast" (vision's guess through frames it cannot read), "lost", "blend" (back to the GPS)
+    without_gps_s: float  # flown without the autopilot's position so far, this loss
+    drift_m: float | None  # GPS good: how far the odometry came from it over the comparison window
+    step: OdometryStep | None  # the odometry's latest estimate
+
+
+class VisualPosition:
+    def __init__(self, config: OdometryConfig, camera: CameraModel) -> None:
+        self.config = config
+        self.odometry = VisualOdometry(camera, OdometryParams(min_inliers=config.min_inliers))
+        self._t_loss: float | None = None  # when the autopilot's position went
+        self._t_back: float | None = None  # when it came back, while blending
+        self._offset = np.zeros(2)  # visual minus autopilot: pinned at the loss, faded after it
+        self._t_window = -np.inf
+        self._t_ok = -np.inf
+        self._last_good: Telemetry | None = None
+        self.drift_m: float | None = None
+
+    def on_frame(self, image: np.ndarray, t: float, telemetry: Telemetry, position_lost: bool) -> OdometryStep:
+        """A camera frame and the telemetry it was seen with."""
+        lost = position_lost
+        if not lost and self._t_loss is None and t - self._t_window >= self.config.compare_window_s:
+            self.odometry.reset(telemetry.north_m, telemetry.east_m)
+            self._t_window = t
+        step = self.odometry.update(image, t, telemetry.pose())
+        if step.ok:
+            self._t_ok = t
+        if not lost and self._t_loss is None:
+            self._last_good = telemetry
+            self.drift_m = float(np.hypot(step.north_m - telemetry.north_m, step.east_m - telemetry.east_m))
+        return step
+
+    def correct(self, telemetry: Telemetry, position_lost: bool) -> tuple[Telemetry, PositionState]:
+        """The telemetry to fly by, and what it rests on."""
+        step = self.odometry.last
+        t = telemetry.t
+        if position_lost:
+            if self._t_loss is None:
+                self._start_loss(t, step)
+            blind = step is None or t - self._t_ok > self.config.max_blind_s
+            source = "lost" if blind else "vision" if step.ok else "coast"
+            state = PositionState(source, t - self._t_loss, None, step)
+            return self._visual(telemetry, step), state
+        if self._t_loss is not None:  # back: blend from where vision had it
+            visual = self._visual(telemetry, step)
+            self._offset = np.array([visual.north_m - telemetry.north_m, visual.east_m - telemetry.east_m])
+            self._t_loss, self._t_back = None, t
+            self._t_window = -np.inf
+        if self._t_back is not None:
+            fade = 1.0 - (t - self._t_back) / self.config.blend_s if self.config.blend_s > 0 else 0.0
+            if fade > 0:
+                shift = self._offset * fade
+                moved = dataclasses.replace(telemetry, north_m=telemetry.north_m + shift[0], east_m=telemetry.east_m + shift[1])
+                return moved, PositionState("blend", 0.0, self.drift_m, step)
+            self._t_back = None
+        self._last_good = telemetry
+        return telemetry, PositionState("gps", 0.0, self.drift_m, step)
+
+    def _start_loss(self, t: float, step: OdometryStep | None) -> None:
+        """Pin the visual track to the autopilot's last good position."""
+        self._t_loss, self._t_back = t, None
+        good = self._last_good
+        if step is None or good is None:
+            self.odometry.reset(good.north_m if good else 0.0, good.east_m if good else 0.0)
+            self._offset = np.zeros(2)
+            return
+        at_good = step.position_ne + np.array(step.velocity_ne_m_s) * (good.t - step.t)
+        self._offset = np.array([good.north_m, good.east_m]) - at_good
+
+    def _visual(self, telemetry: Telemetry, step: OdometryStep | None) -> Telemetry:
+        if step is None:
+            return telemetry
+        ahead = telemetry.t - step.t
+        vn, ve = step.velocity_ne_m_s
+        north, east = step.position_ne + self._offset + np.array([vn, ve]) * ahead
+        vd = telemetry.velocity_ned_m_s[2] if telemetry.velocity_ned_m_s is not None else 0.0
+        velocity = (vn, ve, vd) if telemetry.velocity_ned_m_s is not None else None
+        return dataclasses.replace(telemetry, north_m=float(north), east_m=float(east), velocity_ned_m_s=velocity)
