@@ -673,7 +673,7 @@ class FlightScenarios:
         fly_killed_and_resumed(flight, tmp_path)
 
     def test_with_the_gps_cut_it_aborts_once_and_never_takes_the_vehicle_back(self, flight: Flight, tmp_path: Path) -> None:
-        fly_gps_cut_without_vision(flight, tmp_path)  # last: the estimator must recover after it
+        fly_gps_cut_without_vision(flight, tmp_path)  # last of these: the estimator recovers, and it lands, before what follows
 
 
 @contextmanager

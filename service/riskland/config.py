@@ -341,7 +341,7 @@ class TriggerConfig:
     land_or_rtl: bool = param(False, "Trigger when the autopilot enters LAND or RTL by itself.")
     position_lost: bool = param(
         False,
-        "Trigger when the autopilot loses its position estimate (the GPS fix, ArduPilot's EKF flags). riskland cannot place a spot without one yet, so the trigger is logged and refused, and the autopilot's own failsafe lands.",
+        "Trigger when the autopilot loses its position estimate (the GPS fix, ArduPilot's EKF flags). Without odometry.enabled riskland cannot place a spot without one, so the trigger is logged and refused and the autopilot's own failsafe lands; with it, the landing goes on by vision.",
     )
     debounce_samples: int = param(2, "A failsafe state must show in this many messages in a row (commands and texts act at once).", lo=1, hi=100)
     min_altitude_m: float = param(5.0, "No takeover below this altitude: the vehicle must also be armed and in the air.", lo=0.0)

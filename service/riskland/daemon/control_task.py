@@ -19,7 +19,11 @@ from riskland.daemon.standby import TriggerHandler
 from riskland.daemon.status import StatusLines
 from riskland.daemon.timing import sleep_or_wake
 from riskland.daemon.watchdog import ControlWatchdog
+from riskland.daemon.vision_feed import VisionFeed
 from riskland.geometry import CameraModel
+from riskland.perception.visual_position import PositionState, lander_flags
+from riskland.vehicle import statustext
+from riskland.vehicle.statustext import GcsText
 from riskland.vehicle.offboard import OffboardCommander
 from riskland.vehicle.telemetry import TelemetryTracker
 
@@ -28,13 +32,16 @@ log = logging.getLogger("riskland")
 
 class ControlTask:
     def __init__(self, config: Config, camera_model: CameraModel, tracker: TelemetryTracker, triggers: TriggerHandler, frames: NewestFrame,
-                 recorder: FlightRecorder, status: StatusLines, notifier: Notifier, watchdog: ControlWatchdog, clock: Callable[[], float]) -> None:
+                 recorder: FlightRecorder, status: StatusLines, notifier: Notifier, watchdog: ControlWatchdog, clock: Callable[[], float],
+                 vision: VisionFeed | None = None, tell: Callable[[GcsText], object] = lambda text: None) -> None:
         self.config, self.camera_model = config, camera_model
         self.tracker, self.triggers, self.frames, self.recorder, self.status = tracker, triggers, frames, recorder, status
         self.notifier, self.watchdog, self.clock = notifier, watchdog, clock
         self.lander = Lander(config, camera_model)
         self.commander: OffboardCommander | None = None  # once connected
         self._last_state = self.lander.state
+        self.vision, self.tell = vision, tell
+        self._on_vision = False  # told the operator that this emergency goes on by vision
 
     def state(self) -> State:
         return self.lander.state
@@ -77,7 +84,12 @@ class ControlTask:
             status = self.tracker.status
             self.recorder.begin(now, failsafe, status.autopilot.value if status else "", telemetry, self._warm_memory(), self.tracker.home_down_m)
         position_lost = self.tracker.position_lost
-        decision = self.lander.step(LanderInput(now, telemetry, frame, failsafe=failsafe is not None, cancel=cancel, position_lost=position_lost is not None))
+        position = None
+        if self.vision is not None and telemetry is not None:
+            telemetry, position = self.vision.correct(telemetry, position_lost is not None)
+        flags = lander_flags(position_lost is not None, position)
+        decision = self.lander.step(LanderInput(now, telemetry, frame, failsafe=failsafe is not None, cancel=cancel, **flags))
+        self._tell_vision(decision.state, flags["vision_position"], position)
         self.status.decision(decision, telemetry, failsafe.kind if failsafe is not None else None)
         if decision.event is Event.FAILSAFE:
             self.frames.wanted.set()  # the emergency's first frame now, not at the next warm one
@@ -102,6 +114,15 @@ class ControlTask:
             self.lander = Lander(self.config, self.camera_model)
             self._last_state = State.STANDBY
             self.recorder.finish()
+
+    def _tell_vision(self, state: State, on_vision: bool, position: PositionState | None) -> None:
+        """Once per emergency: the landing goes on by vision, and how well vision reads now."""
+        if on_vision and state in CONTROLLING and not self._on_vision and position is not None:
+            step = position.step
+            corners = step.inliers if step is not None else 0
+            log.warning("position lost (%s): the landing goes on by visual odometry (%d ground corners agree)", self.tracker.position_lost, corners)
+            self.tell(statustext.vision(corners))
+        self._on_vision = on_vision and (self._on_vision or state in CONTROLLING)
 
     def _warm_memory(self) -> dict[str, float] | None:
         """What the warm memory holds at the trigger; None for a cold start."""

@@ -19,6 +19,7 @@ from riskland.config import Config
 from riskland.control.lander import CONTROLLING, RiskFrame, State
 from riskland.daemon.standby import TriggerHandler
 from riskland.daemon.timing import sleep_or_wake
+from riskland.daemon.vision_feed import VisionFeed
 from riskland.emulation.segmenters import Segmenter
 from riskland.geometry import CameraModel
 from riskland.perception.height_cue import HeightCue
@@ -50,8 +51,9 @@ class NewestFrame:
 
 class PerceptionWorker:
     def __init__(self, config: Config, tracker: TelemetryTracker, triggers: TriggerHandler, source: SceneSource | OpenCVSource,
-                 segmenter: Segmenter, state: Callable[[], State], frames: NewestFrame, clock: Callable[[], float]) -> None:
+                 segmenter: Segmenter, state: Callable[[], State], frames: NewestFrame, clock: Callable[[], float], vision: VisionFeed | None = None) -> None:
         self.config, self.tracker, self.triggers, self.source, self.segmenter = config, tracker, triggers, source, segmenter
+        self.vision = vision
         self.state, self.frames, self.clock = state, frames, clock
         self._inference = ThreadPoolExecutor(max_workers=1, thread_name_prefix="riskland-inference")
         # Height from motion runs in the same worker thread, on the same frames and poses.
@@ -92,11 +94,14 @@ class PerceptionWorker:
         view = self.source.grab(t, history.pose_at)
         if view is None:
             return None
+        pose = view.pose
+        if self.vision is not None:  # every frame feeds the odometry; without the GPS it places the frame
+            pose = self.vision.on_frame(view.image, view.pose, view.t, self.tracker.position_lost is not None)
         risk = self.segmenter.risk(view)
         if self._height is not None:
             # The scene source renders a depth frame with each view; a real camera gives none yet.
-            risk, _ = self._height.raise_risk(risk, view.image, view.pose, view.t, self.config.risk.high_level, view.depth_m)
-        return RiskFrame(view.t, risk, view.pose), view.image
+            risk, _ = self._height.raise_risk(risk, view.image, pose, view.t, self.config.risk.high_level, view.depth_m)
+        return RiskFrame(view.t, risk, pose), view.image
 
     def close(self) -> None:
         self._inference.shutdown(wait=False, cancel_futures=True)

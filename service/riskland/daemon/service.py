@@ -42,6 +42,7 @@ from riskland.daemon.resumption import Resumption
 from riskland.daemon.sd_notify import Notifier
 from riskland.daemon.standby import TriggerHandler
 from riskland.daemon.status import StatusLines
+from riskland.daemon.vision_feed import VisionFeed
 from riskland.daemon.watchdog import ControlWatchdog
 from riskland.emulation.segmenters import open_segmenter
 from riskland.geometry import CameraModel
@@ -81,9 +82,13 @@ class Daemon:
         self.watchdog = ControlWatchdog(config.service.stall_timeout_s, self.handback.on_stall, clock)
         self.frames = NewestFrame()
         self.triggers = TriggerHandler(config, self.tracker, self.link, lambda: self.control.state(), self.recorder.event, self.texts.send)
-        self.control = ControlTask(config, camera_model, self.tracker, self.triggers, self.frames, self.recorder, self.status, self.notifier, self.watchdog, clock)
+        # One visual position, fed by every frame and flown by once the GPS is gone.
+        self.vision = VisionFeed(config.odometry, camera_model) if config.odometry.enabled else None
+        self.triggers.guard.vision_serves_position_loss = self.vision is not None
+        self.control = ControlTask(config, camera_model, self.tracker, self.triggers, self.frames, self.recorder, self.status, self.notifier, self.watchdog, clock,
+                                   self.vision, self.texts.send)
         self.resumption = Resumption(config, self.recorder, self.triggers, clock, wall)
-        self.perception = PerceptionWorker(config, self.tracker, self.triggers, self.source, self.segmenter, self.control.state, self.frames, clock)
+        self.perception = PerceptionWorker(config, self.tracker, self.triggers, self.source, self.segmenter, self.control.state, self.frames, clock, self.vision)
         self._stop = asyncio.Event()
         self._stop_reason = ""
         self._tasks: list[asyncio.Task] = []

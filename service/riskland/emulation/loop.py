@@ -29,7 +29,7 @@ from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import load_risk_table, risk_lut
 from riskland.perception.height_cue import HeightCue
 from riskland.perception.parallax import HeightEstimate
-from riskland.perception.visual_position import PositionState, VisualPosition
+from riskland.perception.visual_position import PositionState, VisualPosition, lander_flags
 
 
 class Segmenter(Protocol):
@@ -148,11 +148,7 @@ def fly_landing(
                 risk, heights = height_cue.raise_risk(risk, view.image, seen_from, t, config.risk.high_level, depth)
             frame = RiskFrame(t, risk, seen_from)
             frames += 1
-        position_lost = lost and position is None  # without the odometry: nothing places the vehicle
-        vision = lost and position is not None
-        source = position.source if vision else "gps"
-        decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0), position_lost=position_lost, vision_position=vision,
-                                           coasting=source in ("coast", "lost"), vision_blind=source == "lost"))
+        decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0), **lander_flags(lost, position)))
         decisions.append(decision)
         trajectory.append((t, vehicle.pose.north_m, vehicle.pose.east_m, vehicle.pose.altitude_m))
         if observer is not None:

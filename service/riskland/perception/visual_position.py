@@ -29,6 +29,14 @@ from riskland.perception.visual_odometry import OdometryParams, OdometryStep, Vi
 from riskland.telemetry import Telemetry
 
 
+def lander_flags(lost: bool, state: "PositionState | None") -> dict[str, bool]:
+    """What the lander's input says of the position: lost with nothing to place the vehicle
+    (`state` None: no odometry), or on vision, a guess through blind frames, or blind."""
+    vision = lost and state is not None
+    source = state.source if vision else "gps"
+    return {"position_lost": lost and state is None, "vision_position": vision, "coasting": source in ("coast", "lost"), "vision_blind": source == "lost"}
+
+
 @dataclass(frozen=True)
 class PositionState:
     """What the lander's position rests on now, for the log and the operator."""
@@ -102,12 +110,23 @@ class VisualPosition:
         at_good = step.position_ne + np.array(step.velocity_ne_m_s) * (good.t - step.t)
         self._offset = np.array([good.north_m, good.east_m]) - at_good
 
+    def position_at(self, t: float) -> tuple[float, float] | None:
+        """The visual position at `t` while the loss lasts, else None, changing nothing: the
+        pose of the frame a camera saw at `t`."""
+        step = self.odometry.last
+        if self._t_loss is None or step is None:
+            return None
+        north, east = self._extrapolated(step, t)
+        return float(north), float(east)
+
+    def _extrapolated(self, step: OdometryStep, t: float) -> np.ndarray:
+        return step.position_ne + self._offset + np.array(step.velocity_ne_m_s) * (t - step.t)
+
     def _visual(self, telemetry: Telemetry, step: OdometryStep | None) -> Telemetry:
         if step is None:
             return telemetry
-        ahead = telemetry.t - step.t
         vn, ve = step.velocity_ne_m_s
-        north, east = step.position_ne + self._offset + np.array([vn, ve]) * ahead
+        north, east = self._extrapolated(step, telemetry.t)
         vd = telemetry.velocity_ned_m_s[2] if telemetry.velocity_ned_m_s is not None else 0.0
         velocity = (vn, ve, vd) if telemetry.velocity_ned_m_s is not None else None
         return dataclasses.replace(telemetry, north_m=float(north), east_m=float(east), velocity_ned_m_s=velocity)

@@ -168,6 +168,11 @@ def camera(lost: bool) -> GcsText:
     return say(CRITICAL, "camera lost, cannot land") if lost else say(NOTICE, "camera back")
 
 
+def vision(corners: int) -> GcsText:
+    """The position is lost and the landing goes on by visual odometry: how many ground corners agree."""
+    return say(CRITICAL, f"position lost, landing on vision ({corners} corners)")
+
+
 def telemetry(lost: bool) -> GcsText:
     return say(WARNING, "telemetry lost") if lost else say(NOTICE, "telemetry back")
 
