@@ -304,7 +304,7 @@ class OdometryConfig:
         "frames (with the autopilot's attitude and altitude) from the last good position, instead of aborting.",
     )
     max_blind_s: float = param(
-        2.0, "How long the odometry may go without an ok step (too little texture, blur) before the position counts as lost after all.", lo=0.0, hi=60.0
+        2.0, "How long the odometry may go without an ok step (too little texture, blur) before the lander stops steering and descends where it is.", lo=0.0, hi=60.0
     )
     blend_s: float = param(3.0, "When the GPS comes back, the visual position is blended into the autopilot's over this long, without a jump.", lo=0.0, hi=60.0)
     compare_window_s: float = param(

@@ -8,9 +8,8 @@ the moment it is lost, and back to the autopilot's without a jump when it return
   telemetry the lander gets carries the visual position and velocity, extrapolated from the
   last frame to the sample's time. The autopilot's own drifting estimate is not used.
 - Vision blind (no ok step: too little texture, blur, the dark): the position coasts on the
-  odometry's guess, and the lander steers nowhere but holds the wind's share of its tilt. For
-  `max_blind_s` of it the position counts as lost after all, and the lander does what it does
-  without one.
+  odometry's guess ("coast"), and the lander steers nowhere but holds the wind's share of its
+  tilt. After `max_blind_s` of it ("lost") the lander descends where it is.
 - Back: the visual position's offset from the autopilot's fades to zero over `blend_s`.
 
 Pure: frames, telemetry and times in, telemetry out.
@@ -61,14 +60,14 @@ class VisualPosition:
 
     def on_frame(self, image: np.ndarray, t: float, telemetry: Telemetry, position_lost: bool) -> OdometryStep:
         """A camera frame and the telemetry it was seen with."""
-        lost = position_lost
-        if not lost and self._t_loss is None and t - self._t_window >= self.config.compare_window_s:
+        lost = position_lost or self._t_loss is not None  # the window stops at the loss, until correct() sees it back
+        if not lost and t - self._t_window >= self.config.compare_window_s:
             self.odometry.reset(telemetry.north_m, telemetry.east_m)
             self._t_window = t
         step = self.odometry.update(image, t, telemetry.pose())
         if step.ok:
             self._t_ok = t
-        if not lost and self._t_loss is None:
+        if not lost:
             self._last_good = telemetry
             self.drift_m = float(np.hypot(step.north_m - telemetry.north_m, step.east_m - telemetry.east_m))
         return step
