@@ -20,6 +20,7 @@ from riskland.daemon.control_task import ControlTask
 from riskland.daemon.perception_worker import NewestFrame
 from riskland.daemon.watchdog import ControlWatchdog
 from riskland.geometry import CameraModel
+from riskland.perception.visual_position import PositionState
 from riskland.telemetry import FlightMode, Telemetry
 from riskland.vehicle.dialect import Autopilot
 from riskland.daemon.retake_guard import RetakeGuard
@@ -35,7 +36,7 @@ class Tracker:
     def __init__(self, clock: Clock) -> None:
         self.clock = clock
         self.mode = FlightMode.OTHER
-        self.status = SimpleNamespace(autopilot=Autopilot.PX4)
+        self.status = SimpleNamespace(autopilot=Autopilot.ARDUPILOT, mode=SimpleNamespace(name="GUIDED"))
         self.home_down_m = -1.5
         self.position_lost: str | None = None
 
@@ -98,6 +99,11 @@ class Commander:
     def __init__(self) -> None:
         self.streamed: list[tuple[Setpoint, float]] = []
         self.executed: list[Command] = []
+        self.without_position = False
+        self.kept: list[tuple[str, bool]] = []  # (mode, without a position) at each busy step
+
+    def keep_position_free(self, mode: str, now: float) -> None:
+        self.kept.append((mode, self.without_position))
 
     def stream(self, setpoint: Setpoint, telemetry: Telemetry, now: float) -> None:
         self.streamed.append((setpoint, now))
@@ -107,8 +113,15 @@ class Commander:
         return None
 
 
+class Vision:
+    """A visual position that always reads the ground."""
+
+    def correct(self, telemetry: Telemetry, lost: bool) -> tuple[Telemetry, PositionState]:
+        return telemetry, PositionState("vision" if lost else "gps", 0.0, None, None)
+
+
 class Setup:
-    def __init__(self) -> None:
+    def __init__(self, vision: Vision | None = None) -> None:
         self.config = Config()
         self.clock = Clock(100.0)
         self.tracker, self.triggers, self.frames = Tracker(self.clock), Triggers(), NewestFrame()
@@ -116,7 +129,7 @@ class Setup:
         self.stalls: list[float] = []
         self.watchdog = ControlWatchdog(self.config.service.stall_timeout_s, self.stalls.append, self.clock)  # never started: check() by hand
         self.task = ControlTask(self.config, CameraModel.from_config(self.config.camera), self.tracker, self.triggers, self.frames,  # type: ignore[arg-type]
-                                self.recorder, self.status, SimpleNamespace(watchdog_s=0), self.watchdog, self.clock)  # type: ignore[arg-type]
+                                self.recorder, self.status, SimpleNamespace(watchdog_s=0), self.watchdog, self.clock, vision)  # type: ignore[arg-type]
         self.task.connected(self.commander, self.config)  # type: ignore[arg-type]
 
     def step(self, dt: float = 0.1) -> LanderDecision:
@@ -139,7 +152,7 @@ async def test_a_failsafe_in_standby_begins_an_emergency_and_takes_over() -> Non
     s.triggers.failsafe = TRIGGER
     decision = s.step()
     [(now, trigger, autopilot, telemetry, warm)] = s.recorder.begun
-    assert (now, trigger, autopilot, warm) == (100.1, TRIGGER, "PX4", None)  # no warm frames: a cold start
+    assert (now, trigger, autopilot, warm) == (100.1, TRIGGER, "ArduPilot", None)  # no warm frames: a cold start
     assert s.recorder.home_down_m == -1.5  # for the emergency record
     assert telemetry is not None and telemetry.t == 100.1
     assert decision.state is State.TAKEOVER and s.task.state() is State.TAKEOVER and s.task.busy()
@@ -210,3 +223,21 @@ def test_connecting_flies_with_the_autopilots_commander_and_configuration() -> N
     s.task.connected(commander, limited)  # type: ignore[arg-type]
     assert s.task.commander is commander and s.task.config is limited
     assert s.task.lander is not old and s.task.lander.config is limited and s.task.state() is State.STANDBY
+
+
+async def test_on_vision_every_busy_step_asks_the_commander_for_a_mode_that_needs_no_position() -> None:
+    """ArduCopter's GUIDED needs a position: once it is lost and vision flies, the commander is
+    told at every step in control, with the mode the autopilot reports, and never in STANDBY."""
+    s = Setup(Vision())
+    s.step()
+    s.tracker.position_lost = "GPS fix lost (fix type 0)"
+    s.step()
+    assert s.commander.kept == []  # STANDBY: nothing to keep
+    s.triggers.failsafe = TRIGGER
+    s.step()
+    s.tracker.mode = FlightMode.OFFBOARD
+    s.step()
+    assert s.commander.kept == [("GUIDED", True), ("GUIDED", True)] and s.commander.without_position
+    s.tracker.position_lost = None
+    s.step()
+    assert s.commander.kept[-1] == ("GUIDED", False) and not s.commander.without_position

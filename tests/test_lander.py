@@ -369,3 +369,35 @@ def test_with_no_safe_spot_s_0_the_search_waits_out_t_as_the_paper_does() -> Non
     rig = drive_to(State.SEARCH, replace(Config(), lander=replace(Config().lander, no_safe_spot_s=0.0)))
     events = _policy_events(rig, HAZARD, rig.config.lander.search_timeout_s + 0.5)
     assert events and events[0][1] is Event.SEARCH_TIMEOUT and events[0][0] > rig.config.lander.search_timeout_s - 0.1
+
+
+@pytest.mark.parametrize("sink_m_s, lands", [(1.0, False), (0.25, True), (0.0, True)])
+def test_its_own_touchdown_on_vision_lands_once_the_vehicle_stops_sinking_and_disarms(sink_m_s: float, lands: bool) -> None:
+    """Without a position no autopilot may ever report the landing (PX4's land detector wants
+    still velocities). Told to sink at lander.touchdown_rate_m_s (1 m/s), a vehicle that falls
+    by less than 30% of that over 2 s stands on the ground: LANDED, and riskland disarms it. One
+    that sinks as told never counts as landed, however long it takes."""
+    rig = drive_to(State.DESCEND)
+    rig.altitude = 1.5
+    rig.until(State.TOUCHDOWN, lambda: rig.step(vision_blind=True))
+    decisions = []
+    for _ in range(int(4.0 / DT)):
+        rig.altitude -= sink_m_s * DT
+        decisions.append(rig.step(vision_blind=True))
+        if rig.state is State.LANDED:
+            break
+    assert (rig.state is State.LANDED) == lands
+    if lands:
+        assert decisions[-1].event is Event.TOUCHED_DOWN and decisions[-1].command is Command.DISARM
+        assert 2.0 <= len(decisions) * DT < 2.0 + 2 * DT  # as soon as the 2 s window shows it
+    else:
+        assert all(d.setpoint is not None and d.setpoint.climb_m_s == -rig.config.lander.touchdown_rate_m_s for d in decisions)
+
+
+def test_the_autopilots_own_landing_after_its_own_touchdown_is_disarmed_too() -> None:
+    """ArduCopter in GUIDED_NOGPS reports the landing but disarms only on a zero throttle stick."""
+    rig = drive_to(State.DESCEND)
+    rig.until(State.TOUCHDOWN, lambda: rig.step(vision_blind=True))
+    rig.landed = True
+    decision = rig.step(vision_blind=True)
+    assert rig.state is State.LANDED and decision.command is Command.DISARM

@@ -41,10 +41,55 @@ class FakeAction:
     def hold(self) -> None:
         self.log.append("hold")
 
+    def disarm(self) -> None:
+        self.log.append("disarm")
+        if "disarm" in self.fail:
+            raise RuntimeError("COMMAND_DENIED")
 
-def commander(fail: set[str] = frozenset()) -> tuple[OffboardCommander, list]:
+    def kill(self) -> None:
+        self.log.append("kill")
+
+
+def commander(fail: set[str] = frozenset(), position_free: bool = False) -> tuple[OffboardCommander, list]:
     log: list = []
-    return OffboardCommander(lambda: FakeOffboard(log, fail), FakeAction(log, fail), ArduCopterThrust(2.5, 1.5)), log
+    mode = (lambda: log.append("GUIDED_NOGPS")) if position_free else None
+    return OffboardCommander(lambda: FakeOffboard(log, fail), FakeAction(log, fail), ArduCopterThrust(2.5, 1.5), mode, frozenset({"GUIDED"})), log
+
+
+async def test_without_a_position_arducopter_is_asked_for_guided_nogps_not_guided() -> None:
+    """The takeover itself goes to the position-free mode, and so does a vehicle still in GUIDED
+    when the position goes, once a second until it reports the new mode."""
+    c, log = commander(position_free=True)
+    c.stream(Setpoint(0.0, 0.0, 0.0, 0.0), TELEMETRY, 0.0)
+    c.without_position = True
+    assert await c.execute(Command.START_OFFBOARD) is None
+    assert log[1:] == ["GUIDED_NOGPS"]  # not MAVSDK's start, which asks for GUIDED
+    c.keep_position_free("GUIDED", 10.0)
+    c.keep_position_free("GUIDED", 10.5)
+    c.keep_position_free("GUIDED", 11.0)
+    c.keep_position_free("GUIDED_NOGPS", 12.0)
+    assert log[2:] == ["GUIDED_NOGPS", "GUIDED_NOGPS"]
+    c.without_position = False
+    c.keep_position_free("GUIDED", 20.0)
+    assert await c.execute(Command.START_OFFBOARD) is None
+    assert log[4:] == ["start"]
+
+
+async def test_px4_has_no_position_free_mode_to_ask_for() -> None:
+    c, log = commander()
+    c.stream(Setpoint(0.0, 0.0, 0.0, 0.0), TELEMETRY, 0.0)
+    c.without_position = True
+    c.keep_position_free("OFFBOARD", 1.0)
+    assert await c.execute(Command.START_OFFBOARD) is None and log[1:] == ["start"]
+
+
+@pytest.mark.parametrize("fail, calls", [(set(), ["disarm"]), ({"disarm"}, ["disarm", "kill"])])
+async def test_a_disarm_the_autopilot_refuses_is_forced(fail: set[str], calls: list[str]) -> None:
+    """After its own touchdown on vision; PX4 refuses a disarm its land detector has not seen."""
+    c, log = commander(fail)
+    c.stream(Setpoint(0.0, 0.0, 0.0, -1.0), TELEMETRY, 0.0)
+    assert await c.execute(Command.DISARM) is None
+    assert log[1:] == calls + ["destroy"]
 
 
 async def test_the_first_setpoint_goes_out_before_start() -> None:

@@ -201,3 +201,29 @@ def test_ardupilots_ekf_in_constant_position_mode_is_a_lost_position() -> None:
     assert tracker.position_lost is None
     tracker.feed(gps(Sender(2, 1), 0), 4.0)  # another vehicle's GPS says nothing of this one
     assert tracker.position_lost is None
+
+
+def global_position(send: Sender, relative_alt_m: float, vz_m_s: float = 0.0):
+    return send("global_position_int", time_boot_ms=0, lat=0, lon=0, alt=0, relative_alt=int(relative_alt_m * 1000), vx=0, vy=0, vz=int(vz_m_s * 100), hdg=0)
+
+
+def test_with_the_position_lost_and_local_position_stopped_the_height_above_home_flies_on() -> None:
+    """ArduCopter stops LOCAL_POSITION_NED some 15 s after its GPS goes, and GLOBAL_POSITION_INT's
+    height above home goes on: it stands in, north and east held, so the lander keeps fresh
+    telemetry to land on vision by. Not while the position is good, nor while local position flows."""
+    tracker = TelemetryTracker(1)
+    tracker.feed(gps(AUTOPILOT, 3), 0.0)
+    flying(tracker, 0.0, x=3.0, y=-4.0, z=-30.0)
+    tracker.feed(global_position(AUTOPILOT, 12.0), 1.0)
+    assert tracker.latest().t == 0.0  # the position is good: the stopped stream shows as stale
+    tracker.feed(gps(AUTOPILOT, 0), 1.0)
+    tracker.feed(position(AUTOPILOT, x=3.0, y=-4.0, z=-29.0), 1.1)
+    tracker.feed(global_position(AUTOPILOT, 12.0), 1.2)
+    assert -tracker.latest().down_m == pytest.approx(29.0)  # local position still flows
+    for t in (2.0, 2.1):
+        tracker.feed(attitude(AUTOPILOT), t)
+        tracker.feed(global_position(AUTOPILOT, 25.0 - (t - 2.0), vz_m_s=1.0), t)
+    latest = tracker.latest()
+    assert latest.t == 2.1 and (latest.north_m, latest.east_m) == (3.0, -4.0)
+    assert latest.altitude_m == pytest.approx(24.9) and latest.climb_m_s == pytest.approx(-1.0)
+    assert tracker.pose_at(2.05).altitude_m == pytest.approx(24.95)

@@ -56,6 +56,14 @@ class CameraConfig:
     )
     loop: bool = param(False, "'file': play it again from the start when it ends. Off, its end is a camera lost.")
     open_timeout_s: float = param(5.0, "A camera source that gives no frame within this long at start is an error.", lo=0.0, lo_open=True)
+    render_at: str = param(
+        "estimate",
+        "Where the 'scene' source renders each frame from: 'estimate', the pose the autopilot reports; 'simulator', where SITL says the "
+        "vehicle really is (PX4 SIH's HIL_STATE_QUATERNION, ArduPilot's SIMSTATE), so that a drifting estimate without GPS is seen as a "
+        "real camera would see it, and the touchdown is judged where the vehicle really stands. Falls back to the estimate while the "
+        "simulator sends no truth.",
+        choices=("estimate", "simulator"),
+    )
     scene: str = param("builtin", "The scene of the 'scene' source: 'builtin' (the synthetic block, seeded by camera.seed) or a scene manifest.")
     seed: int = param(0, "Seed of the built-in scene.", lo=0)
     origin_ne_m: tuple[float, float] = param(

@@ -66,6 +66,7 @@ class Command(str, Enum):
     LAND = "land"
     HOLD = "hold"
     RELEASE = "release"
+    DISARM = "disarm"  # on the ground after its own touchdown: no land mode is there to disarm it
 
 
 _ACTIVE_SAFETY = {Event.CANCEL: State.HANDBACK, Event.TELEMETRY_LOST: State.ABORT, Event.POSITION_LOST: State.ABORT}
@@ -123,6 +124,15 @@ MODE_COMMAND = {"land": Command.LAND, "hold": Command.HOLD}
 
 CLIMB_ARRIVED_M = 1.0
 """A climb counts as arrived within this of its altitude target."""
+
+GROUND_WINDOW_S = 2.0
+GROUND_SINK_SHARE = 0.3
+"""Its own touchdown has met the ground once, over the last GROUND_WINDOW_S of sinking at
+`lander.touchdown_rate_m_s`, the altitude fell by less than this share of what that sink
+covers. Without a position no autopilot may report its landing: PX4's land detector wants a
+still vertical and horizontal velocity, and a barometer alone and dead reckoning give neither.
+In the air, a vehicle that is told to sink and does not is pushed down harder until it does;
+the barometer's noise on the ground (PX4 SIH: ±0.5 m/s) moves it far less than the sink."""
 
 
 def mermaid_diagram() -> str:
@@ -197,6 +207,7 @@ class Lander:
         self._vision = False  # this step's position is visual
         self._coasting = False  # ... and a guess
         self._own_touchdown = False  # riskland flies the last metres itself (latched on entering TOUCHDOWN)
+        self._sinking: list[tuple[float, float]] = []  # (t, altitude) through its own touchdown
         self.warm_frames = 0
         """Frames folded into the memory in STANDBY since the vehicle last stood on the ground."""
 
@@ -216,7 +227,7 @@ class Lander:
         if tel is None or inp.t - tel.t > lc.telemetry_timeout_s:
             events.add(Event.TELEMETRY_LOST)
             return events
-        if tel.landed:
+        if tel.landed or self._met_ground(inp.t, tel):
             events.add(Event.TOUCHED_DOWN)
         if tel.mode is FlightMode.OFFBOARD:
             events.add(Event.OFFBOARD_CONFIRMED)
@@ -238,6 +249,17 @@ class Lander:
         if lc.no_safe_spot_s > 0 and not self._accept_best and inp.t - self._t_safe_seen > lc.no_safe_spot_s:
             events.add(Event.NO_SAFE_SPOT)
         return events
+
+    def _met_ground(self, t: float, tel: Telemetry) -> bool:
+        """Its own touchdown has stopped sinking for GROUND_WINDOW_S (see GROUND_SINK_SHARE)."""
+        if not (self.state is State.TOUCHDOWN and self._own_touchdown):
+            return False
+        self._sinking.append((t, tel.altitude_m))
+        while len(self._sinking) > 1 and self._sinking[1][0] <= t - GROUND_WINDOW_S:
+            self._sinking.pop(0)
+        t0, altitude0 = self._sinking[0]
+        expected = GROUND_WINDOW_S * self.config.lander.touchdown_rate_m_s
+        return t - t0 >= GROUND_WINDOW_S and altitude0 - tel.altitude_m < GROUND_SINK_SHARE * expected
 
     def _climbing(self) -> bool:
         """A climb of the 'climb' policy is still on its way up. The no-spot wait starts over
@@ -305,8 +327,10 @@ class Lander:
         if target is State.TOUCHDOWN:
             # On vision no autopilot land mode holds the spot (ArduCopter's LAND holds none
             # without GPS, PX4 refuses it): riskland sinks onto it itself.
-            self._own_touchdown = self._vision
+            self._own_touchdown, self._sinking = self._vision, []
             return Command.NONE if self._own_touchdown else Command.LAND
+        if target is State.LANDED and self._own_touchdown:
+            return Command.DISARM
         if target is State.ABORT:
             # Without telemetry the link itself may be down: stop commanding, and leave the
             # vehicle to the autopilot's own setpoint-loss failsafe.

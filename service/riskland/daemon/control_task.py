@@ -95,6 +95,10 @@ class ControlTask:
             self.frames.wanted.set()  # the emergency's first frame now, not at the next warm one
         self.recorder.observe(decision, telemetry, seen)
         commander, sent_t = self.commander, None
+        if commander is not None:
+            commander.without_position = flags["vision_position"]
+            if self.busy() and self.tracker.status is not None:
+                commander.keep_position_free(self.tracker.status.mode.name, now)
         if commander is not None and telemetry is not None and decision.setpoint is not None and not self.watchdog.fired:
             commander.stream(decision.setpoint, telemetry, now)
             sent_t = self.clock()

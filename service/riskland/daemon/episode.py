@@ -8,6 +8,7 @@ a dict out.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from riskland.control.lander import TERMINAL, Event, LanderDecision, State
@@ -48,17 +49,23 @@ class Episode:
         if decision.state in TERMINAL:
             self.final = decision
 
-    def summary(self, truth: TouchdownTruth | None, judged: bool) -> dict[str, object]:
-        """`truth`: what the touchdown hit, when there are labels to judge it by (`judged`)."""
+    def summary(self, truth: TouchdownTruth | None, judged: bool, true_ne: tuple[float, float] | None = None) -> dict[str, object]:
+        """`truth`: what the touchdown hit, when there are labels to judge it by (`judged`);
+        `true_ne`: where the vehicle really touched down, where a simulator says."""
         landed = self.touchdown is not None
         final = self.final
         touchdown = [_cm(self.touchdown.north_m), _cm(self.touchdown.east_m)] if landed else None
+        real = None
+        if landed and true_ne is not None:
+            error = math.hypot(true_ne[0] - self.touchdown.north_m, true_ne[1] - self.touchdown.east_m)
+            real = {"true_touchdown_xy_m": [_cm(true_ne[0]), _cm(true_ne[1])], "position_error_m": _cm(error)}
         # With labels to judge by, anything but a touchdown clear of hazards is a failure.
         success = bool(truth is not None and truth.success) if judged else None
         start = self.start
         return {
             "landed": landed,
             "touchdown_xy_m": touchdown,
+            **(real or {}),
             "time_s": None if self.t_touchdown is None else round(self.t_touchdown - self.t_trigger, 3),
             "frames": self.frames,
             "success": success,

@@ -47,8 +47,10 @@ class Connection:
 
 
 class TelemetryRates:
-    def __init__(self, link: AutopilotLink, tracker: TelemetryTracker, telemetry_rate_hz: float, clock: Callable[[], float]) -> None:
+    def __init__(self, link: AutopilotLink, tracker: TelemetryTracker, telemetry_rate_hz: float, clock: Callable[[], float],
+                 extra_rates_hz: Callable[[Autopilot], dict[int, float]] = lambda autopilot: {}) -> None:
         self.link, self.tracker, self.rate_hz, self.clock = link, tracker, telemetry_rate_hz, clock
+        self._extra = extra_rates_hz  # what else the shell reads, by autopilot (the simulator's truth)
         self.last_request = -1e9
 
     def request(self) -> None:
@@ -56,7 +58,10 @@ class TelemetryRates:
         mode = MODE_MESSAGE[self.tracker.status.autopilot]
         hz = self.rate_hz
         ekf = _EKF_RATES_HZ.get(self.tracker.status.autopilot, {})
-        self.link.request_message_rates({**_MESSAGE_RATES_HZ, **ekf, mode: _MODE_RATE_HZ, mavlink.MAVLINK_MSG_ID_ATTITUDE: hz, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: hz})
+        extra = self._extra(self.tracker.status.autopilot)
+        self.link.request_message_rates({**_MESSAGE_RATES_HZ, **ekf, mode: _MODE_RATE_HZ, mavlink.MAVLINK_MSG_ID_ATTITUDE: hz, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: hz,
+                                        # The height above home, for when LOCAL_POSITION_NED stops without a GPS.
+                                        mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: hz, **extra})
         self.last_request = self.clock()
 
     def reask_if_stopped(self) -> bool:
@@ -90,7 +95,11 @@ async def connect(link: AutopilotLink, on_message: Callable[[Any, float], None],
     rates.request()
     action, params = link.plugins()
     values = await read_params(params, AUTOPILOT_PARAMS[status.autopilot])
-    commander = OffboardCommander(link.offboard, action, climb_thrust(status.autopilot, config.vehicle, values))
+    thrust = climb_thrust(status.autopilot, config.vehicle, values)
+    if status.autopilot is Autopilot.ARDUPILOT:
+        commander = OffboardCommander(link.offboard, action, thrust, lambda: link.set_mode(Autopilot.ARDUPILOT, "GUIDED_NOGPS"), frozenset({"GUIDED"}))
+    else:
+        commander = OffboardCommander(link.offboard, action, thrust)  # OFFBOARD flies attitude setpoints without a position
     limit = descent_limit_m_s(status.autopilot, values)
     if limit is not None and limit < config.descent.fast_rate_m_s:
         config = replace(config, descent=within_autopilot_limit(config.descent, limit))

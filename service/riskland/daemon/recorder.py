@@ -188,12 +188,13 @@ class FlightRecorder:
         episode, self.episode = self.episode, None
         if episode is None:
             return
-        truth = None
+        truth, true_ne = None, None
         if episode.touchdown is not None and isinstance(self.source, SceneSource):
-            t = episode.touchdown
-            truth = self.source.truth((t.north_m, t.east_m), episode.t_touchdown or self.clock(), self.lut, self.config.risk.high_level)
+            t, when = episode.touchdown, episode.t_touchdown or self.clock()
+            true_ne = self.source.true_ne(when)  # judged where the vehicle really stands, where the simulator says
+            truth = self.source.truth(true_ne or (t.north_m, t.east_m), when, self.lut, self.config.risk.high_level)
         summary = {
-            **episode.summary(truth, judged=self.scene is not None and self.scene.labels is not None),
+            **episode.summary(truth, judged=self.scene is not None and self.scene.labels is not None, true_ne=true_ne),
             "scene": self.scene.name if self.scene else None,
             "camera": self.config.camera.source,
             "dynamic": self.scene.dynamic if self.scene else None,

@@ -28,6 +28,7 @@ import contextlib
 import logging
 import signal
 import time
+from typing import Any
 
 from riskland.camera.opencv_source import OpenCVSource
 from riskland.camera.scene_source import SceneSource, open_scene
@@ -48,6 +49,7 @@ from riskland.emulation.segmenters import open_segmenter
 from riskland.geometry import CameraModel
 from riskland.vehicle import statustext
 from riskland.vehicle.link import AutopilotLink
+from riskland.vehicle.simulator_truth import TRUTH_MESSAGES, SimulatorTruth
 from riskland.vehicle.telemetry import TelemetryTracker
 
 log = logging.getLogger("riskland")
@@ -65,12 +67,15 @@ class Daemon:
         # Opened before the link, so a bad scene, camera or model is an error before anything flies.
         self.segmenter = open_segmenter(config.perception)
         self.link = AutopilotLink(config.link, config.triggers.signing_key)
-        self.rates = TelemetryRates(self.link, self.tracker, config.link.telemetry_rate_hz, clock)
+        cam = config.camera
+        # Over SITL, the scene may be seen from where the simulator says the vehicle is.
+        self.truth = SimulatorTruth(config.link.autopilot_system_id) if cam.source == "scene" and cam.render_at == "simulator" else None
+        truth_rates = (lambda autopilot: dict.fromkeys(TRUTH_MESSAGES[autopilot], config.link.telemetry_rate_hz)) if self.truth else (lambda autopilot: {})
+        self.rates = TelemetryRates(self.link, self.tracker, config.link.telemetry_rate_hz, clock, truth_rates)
         logs = open_flight_logs(config, wall)
         # The camera last: a real one starts its reader thread.
-        cam = config.camera
         self.source: SceneSource | OpenCVSource = (
-            SceneSource(open_scene(cam), camera_model, cam.origin_ne_m, clock())
+            SceneSource(open_scene(cam), camera_model, cam.origin_ne_m, clock(), self.truth)
             if cam.source == "scene"
             else OpenCVSource(cam, (camera_model.width_px, camera_model.height_px), clock)
         )
@@ -93,6 +98,11 @@ class Daemon:
         self._stop_reason = ""
         self._tasks: list[asyncio.Task] = []
 
+    def _on_message(self, msg: Any, t: float) -> None:
+        if self.truth is not None:
+            self.truth.feed(msg, t)
+        self.triggers.on_message(msg, t)
+
     def request_stop(self, reason: str) -> None:
         if not self._stop.is_set():
             self._stop_reason = reason
@@ -106,7 +116,7 @@ class Daemon:
                 loop.add_signal_handler(sig, self.request_stop, sig.name)
         stop = asyncio.create_task(self._stop.wait())
         try:
-            connecting = asyncio.create_task(connect(self.link, self.triggers.on_message, self.tracker, self.rates, self.config, self.notifier, self.clock))
+            connecting = asyncio.create_task(connect(self.link, self._on_message, self.tracker, self.rates, self.config, self.notifier, self.clock))
             await asyncio.wait([stop, connecting], return_when=asyncio.FIRST_COMPLETED)
             if not connecting.done():  # stopped while still connecting
                 connecting.cancel()

@@ -25,7 +25,9 @@ on cue with MAV_CMD_USER_3 (param1: seconds) sent to the vehicle from another li
 position estimate with MAV_CMD_USER_4 (param1: seconds): GPS_RAW_INT with no fix, and in the
 ArduPilot dialect EKF_STATUS_REPORT in constant-position mode. Without its position, PX4 refuses
 LAND and its AUTO modes, falls back to ALTCTL, and reports CRITICAL outside OFFBOARD, as PX4
-v1.15 SIH did with its GPS cut.
+v1.15 SIH did with its GPS cut. ArduCopter refuses the modes that need a position, and its EKF
+failsafe fires once, 2 s into the loss: LAND, and CRITICAL, from a mode that needs one, and
+nothing in one that does not (GUIDED_NOGPS flies attitude targets as GUIDED does).
 """
 
 from __future__ import annotations
@@ -52,6 +54,11 @@ BATTERY_STATUS, AUTOPILOT_VERSION = mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, mavli
 HOME_POSITION, EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_HOME_POSITION, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 CURRENT_MODE = mavlink.MAVLINK_MSG_ID_CURRENT_MODE
 GPS_RAW_INT, EKF_STATUS_REPORT = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
+# ArduCopter's modes that need a position (`requires_GPS()`), and how long its EKF failsafe
+# waits (`ekf_check.cpp`: the variance over FS_EKF_THRESH for a second, once it has grown;
+# ArduCopter 4.7 SITL took some 13 s from its GPS cut in LOITER).
+_COPTER_POSITION_MODES = frozenset({"GUIDED", "LOITER", "AUTO", "RTL", "BRAKE", "POSHOLD", "CIRCLE", "SMART_RTL", "FOLLOW", "ZIGZAG", "AUTO_RTL"})
+_EKF_FAILSAFE_S = 2.0
 _DEFAULT_RATES_HZ = {
     # PX4's onboard link streams these unasked; ArduPilot streams nothing but its HEARTBEAT.
     Autopilot.PX4: {HEARTBEAT: 1, ATTITUDE: 10, LOCAL_POSITION_NED: 10, GLOBAL_POSITION_INT: 10, EXTENDED_SYS_STATE: 1, SYS_STATUS: 1, BATTERY_STATUS: 0.5, CURRENT_MODE: 0.5, HOME_POSITION: 0.5,
@@ -149,6 +156,8 @@ class MavlinkVehicle:
         self._held = True  # the autopilot's own hold or land is flying it, already commanded
         self._silent_until = -1.0
         self._no_position_until = -1.0
+        self._lost_at = -1.0
+        self._ekf_failsafe = False  # fired for this loss
         self._pending = sorted(self.events, key=lambda e: e.t)
         self._t = 0.0
 
@@ -171,7 +180,7 @@ class MavlinkVehicle:
             mav = link.mav
             if msg_id == HEARTBEAT:
                 base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-                critical = self.critical or (self._px4_failsafe_position() and self.mode != "OFFBOARD")
+                critical = self.critical or (self._px4_failsafe_position() and self.mode != "OFFBOARD") or (self._ekf_failsafe and self._position_lost())
                 status = mavlink.MAV_STATE_CRITICAL if critical else mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
                 autopilot = mavlink.MAV_AUTOPILOT_PX4 if self.autopilot is Autopilot.PX4 else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
                 mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode, status)
@@ -197,18 +206,34 @@ class MavlinkVehicle:
             elif msg_id == CURRENT_MODE:
                 mav.current_mode_send(0, self.custom_mode, self.custom_mode)
             elif msg_id == GPS_RAW_INT:
-                lost = self._t < self._no_position_until
+                lost = self._position_lost()
                 fix = mavlink.GPS_FIX_TYPE_NO_FIX if lost else mavlink.GPS_FIX_TYPE_3D_FIX
                 mav.gps_raw_int_send(boot_ms * 1000, fix, int(_HOME[0] * 1e7), int(_HOME[1] * 1e7), int(_HOME[2] * 1000), 80, 120, 0, 0, 0 if lost else 12)
             elif msg_id == EKF_STATUS_REPORT:
-                mav.ekf_status_report_send(_EKF_LOST if self._t < self._no_position_until else _EKF_GOOD, 0.1, 0.1, 0.1, 0.1, 0.0)
+                mav.ekf_status_report_send(_EKF_LOST if self._position_lost() else _EKF_GOOD, 0.1, 0.1, 0.1, 0.1, 0.0)
             elif msg_id == AUTOPILOT_VERSION:
                 mav.autopilot_version_send(0xFFFF, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18)
+
+    def _position_lost(self) -> bool:
+        return self._t < self._no_position_until
+
+    def _copter_refuses(self, mode: str) -> bool:
+        return self.autopilot is Autopilot.ARDUPILOT and self._position_lost() and mode in _COPTER_POSITION_MODES
+
+    def _ekf_check(self) -> None:
+        """ArduCopter's EKF failsafe: once per loss, `_EKF_FAILSAFE_S` into it; LAND from a
+        mode that needs a position."""
+        if not self._position_lost():
+            self._ekf_failsafe = False
+        elif self.autopilot is Autopilot.ARDUPILOT and self.armed and not self._ekf_failsafe and self._t - self._lost_at >= _EKF_FAILSAFE_S:
+            self._ekf_failsafe = True
+            if self.mode in _COPTER_POSITION_MODES:
+                self._set_mode("LAND", "EKF failsafe")
 
     def _px4_failsafe_position(self) -> bool:
         """PX4 flying without a position: its failsafe holds the system CRITICAL while it flies
         the vehicle, and its position modes (AUTO.*) are refused."""
-        return self.autopilot is Autopilot.PX4 and self.armed and self._t < self._no_position_until
+        return self.autopilot is Autopilot.PX4 and self.armed and self._position_lost()
 
     def _live_links(self) -> list[Any]:
         """The links that carry messages now: the companion's (the first) drops out while silent."""
@@ -276,7 +301,7 @@ class MavlinkVehicle:
                 return mavlink.MAV_RESULT_DENIED
             if mode.flight_mode is FlightMode.OFFBOARD and self.autopilot is Autopilot.PX4 and not self._fresh_target():
                 return mavlink.MAV_RESULT_DENIED  # PX4 wants setpoints before the switch
-            if mode.name.startswith(("MODE_", "MAIN_")) or "SUB_" in mode.name or (self._px4_failsafe_position() and mode.name.startswith("AUTO.")):
+            if mode.name.startswith(("MODE_", "MAIN_")) or "SUB_" in mode.name or (self._px4_failsafe_position() and mode.name.startswith("AUTO.")) or self._copter_refuses(mode.name):
                 return mavlink.MAV_RESULT_DENIED
             self._set_mode(mode.name, "DO_SET_MODE")
             return mavlink.MAV_RESULT_ACCEPTED
@@ -339,6 +364,7 @@ class MavlinkVehicle:
             self._silent_until = self._t + float(e.value)
         elif e.kind == "gps":
             self._no_position_until = self._t + float(e.value)
+            self._lost_at = self._t
 
     def _fly(self, dt: float) -> None:
         kind = decode_mode(self.autopilot, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, self.custom_mode).flight_mode
@@ -347,6 +373,7 @@ class MavlinkVehicle:
         if kind is FlightMode.OFFBOARD and self.autopilot is Autopilot.PX4 and age > _PARAMS[Autopilot.PX4]["COM_OF_LOSS_T"]:
             self._set_mode("AUTO.LOITER", "offboard setpoints lost")  # COM_OBL_RC_ACT 5: Hold
             kind = FlightMode.OTHER
+        self._ekf_check()
         if self._px4_failsafe_position() and self.mode.startswith("AUTO."):
             self._set_mode("ALTCTL", "position lost: the failsafe falls back to altitude control")
             kind = FlightMode.OTHER

@@ -119,7 +119,11 @@ class VisualPosition:
         return float(north), float(east)
 
     def _extrapolated(self, step: OdometryStep, t: float) -> np.ndarray:
-        return step.position_ne + self._offset + np.array(step.velocity_ne_m_s) * (t - step.t)
+        """On from the newest step at its velocity, fading as a coast does: with no frame at
+        all (the camera's view gone on the ground), the position must not walk away for ever."""
+        tau = self.odometry.params.coast_tau_s
+        dt = max(t - step.t, 0.0)
+        return step.position_ne + self._offset + np.array(step.velocity_ne_m_s) * tau * (1.0 - np.exp(-dt / tau))
 
     def _visual(self, telemetry: Telemetry, step: OdometryStep | None) -> Telemetry:
         if step is None:

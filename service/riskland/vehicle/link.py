@@ -26,6 +26,7 @@ from pymavlink.dialects.v20 import all as mavlink
 
 from riskland.config import LinkConfig
 from riskland.errors import ConfigError, RisklandError
+from riskland.vehicle.dialect import Autopilot, set_mode_params
 
 log = logging.getLogger("riskland.link")
 
@@ -190,6 +191,13 @@ class AutopilotLink:
 
     def send_ack(self, command: int, result: int, target: tuple[int, int]) -> None:
         self.conn.mav.command_ack_send(command, result, 0, 0, target[0], target[1])
+
+    def set_mode(self, autopilot: Autopilot, name: str) -> None:
+        """MAV_CMD_DO_SET_MODE for a mode MAVSDK has no name for (ArduCopter's GUIDED_NOGPS);
+        the autopilot's HEARTBEAT tells whether it took it."""
+        main, sub = set_mode_params(autopilot, name)
+        self.conn.mav.command_long_send(self.config.autopilot_system_id, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_DO_SET_MODE, 0,
+                                        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub, 0, 0, 0, 0)
 
     def request_message_rates(self, rates_hz: dict[int, float]) -> None:
         """mavlink.MAV_CMD_SET_MESSAGE_INTERVAL per message: ArduPilot streams nothing it is not asked for."""

@@ -5,6 +5,13 @@
   loop; MAVSDK then repeats the last one at 20 Hz on its own.
 - START_OFFBOARD: the first setpoint goes out before `start()`, as PX4 requires. MAVSDK maps
   start to PX4 OFFBOARD and to ArduCopter GUIDED.
+- Without a position (flying on visual odometry): PX4's OFFBOARD takes attitude setpoints with
+  no position (`offboardCheck.cpp` asks only for what the setpoint's fields need), but
+  ArduCopter's GUIDED needs one, and its EKF failsafe would land it blind. There riskland asks
+  for GUIDED_NOGPS (mode 20), which reads the same attitude targets and thrust, and which the
+  EKF failsafe leaves alone (`ekf_check.cpp`: it acts only in modes that require a position).
+- DISARM, after riskland's own touchdown on vision: MAVSDK's disarm, and its forced disarm
+  (`kill`) where the autopilot refuses (PX4 wants its own land detector's word).
 - LAND and HOLD hand control to the autopilot's land and hold modes (PX4 AUTO.LAND and
   AUTO.LOITER; ArduCopter LAND and BRAKE). RELEASE, after a pilot takeover, sends nothing: the
   pilot's mode stands. In each case the offboard plugin is then destroyed: that is the one way
@@ -32,12 +39,27 @@ log = logging.getLogger("riskland.offboard")
 
 
 class OffboardCommander:
-    def __init__(self, make_offboard: Callable[[], Any], action: Any, thrust: ClimbThrust) -> None:
+    def __init__(self, make_offboard: Callable[[], Any], action: Any, thrust: ClimbThrust,
+                 position_free_mode: Callable[[], None] | None = None, needs_position: frozenset[str] = frozenset()) -> None:
+        """`position_free_mode` asks the autopilot for the mode that follows attitude setpoints
+        without a position, where the offboard mode (one of `needs_position`) needs one."""
         self._make_offboard = make_offboard
         self.offboard: Any = None
         self.action = action
         self.thrust = thrust
         self.errors: list[str] = []
+        self._position_free_mode = position_free_mode
+        self._needs_position = needs_position
+        self.without_position = False  # flying on vision: the autopilot has no position to hold
+        self._t_asked = -math.inf
+
+    def keep_position_free(self, mode: str, now: float, every_s: float = 1.0) -> None:
+        """Without a position, out of an offboard mode that needs one: ask again at most every
+        `every_s` until the autopilot reports the one that does not."""
+        if self.without_position and self._position_free_mode is not None and mode in self._needs_position and now - self._t_asked >= every_s:
+            self._t_asked = now
+            log.warning("position lost in %s, which needs one: asking for the position-free attitude mode", mode)
+            self._position_free_mode()
 
     def stream(self, setpoint: Setpoint, telemetry: Telemetry, t: float) -> None:
         """Send one attitude setpoint now (non-blocking)."""
@@ -60,10 +82,18 @@ class OffboardCommander:
             self.thrust.reset()
             if self.offboard is None:
                 return self._failed(command.value, RuntimeError("no setpoint was streamed first"))
+            if self.without_position and self._position_free_mode is not None:
+                return await self._call(command, self._position_free_mode)  # MAVSDK's start would ask for GUIDED
             return await self._call(command, self.offboard.start)
         if command is Command.RELEASE:
             log.info("released control: riskland commands nothing more")
             error = None
+        elif command is Command.DISARM:
+            error = await self._call(command, self.action.disarm)
+            if error is not None:
+                # PX4 refuses it until its land detector has seen the landing, which without a
+                # position it may never see; the lander has seen the vehicle stop on the ground.
+                error = await self._call(command, self.action.kill)
         else:
             error = await self._call(command, self.action.land if command is Command.LAND else self.action.hold)
         self._stop_repeating()

@@ -9,7 +9,9 @@ The tracker takes each decoded MAVLink message with the time it arrived and keep
 - whether the autopilot still knows where the vehicle is: the GPS fix (GPS_RAW_INT, both
   autopilots) and ArduPilot's EKF flags (EKF_STATUS_REPORT). Each counts as lost only after it
   has once been good, so a vehicle that flies without GPS is not taken to have lost it. PX4 stops
-  sending LOCAL_POSITION_NED while its estimate is invalid, which shows as stale telemetry;
+  sending LOCAL_POSITION_NED while its estimate is invalid, which shows as stale telemetry
+  unless GLOBAL_POSITION_INT's height above home goes on (ArduCopter's does), which then
+  stands in for it;
 - the ground: the core's ground plane z = 0 is the home position's altitude (HOME_POSITION,
   set where the vehicle armed), not the EKF origin's, which can sit metres off it (1.4 m above
   the ground in PX4's SIH). North and east stay the EKF's.
@@ -36,6 +38,8 @@ from riskland.telemetry import FlightMode, Telemetry
 from riskland.vehicle.dialect import Autopilot, Mode, decode_mode
 
 UNKNOWN_MODE = Mode("UNKNOWN", FlightMode.OTHER)
+LOCAL_STOPPED_S = 0.5
+"""LOCAL_POSITION_NED this much older than a GLOBAL_POSITION_INT has stopped."""
 
 
 @dataclass(frozen=True)
@@ -58,16 +62,25 @@ class VehicleStatus:
 
 
 @dataclass(frozen=True)
-class _Sample:
+class Sample:
     t: float
     values: tuple[float, ...]
+
+
+def push_sample(buffer: deque[Sample], sample: Sample, history_s: float) -> None:
+    """Append to a ring buffer kept sorted by time and no longer than `history_s`."""
+    if buffer and sample.t < buffer[-1].t:
+        return  # out of order: the buffer stays sorted
+    buffer.append(sample)
+    while buffer and buffer[0].t < sample.t - history_s:
+        buffer.popleft()
 
 
 def _finite(values: tuple[float, ...]) -> bool:
     return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
 
 
-def _interpolate(buffer: tuple[_Sample, ...], t: float, angles: bool) -> tuple[float, ...] | None:
+def _interpolate(buffer: tuple[Sample, ...], t: float, angles: bool) -> tuple[float, ...] | None:
     """Linear interpolation in a ring buffer (angles the short way round); the newest sample
     stands for anything after it, and nothing is invented before the oldest."""
     if not buffer or t < buffer[0].t:
@@ -94,8 +107,8 @@ class PoseHistory:
     """A copy of the tracker's ring buffers: the inference thread reads poses from it while the
     event loop goes on filling the buffers."""
 
-    position: tuple[_Sample, ...]
-    attitude: tuple[_Sample, ...]
+    position: tuple[Sample, ...]
+    attitude: tuple[Sample, ...]
     home_down_m: float
 
     def pose_at(self, t: float) -> Pose | None:
@@ -114,8 +127,9 @@ class TelemetryTracker:
         self.status: VehicleStatus | None = None
         self.rejected = 0
         self.last_rejection = ""
-        self._position: deque[_Sample] = deque()
-        self._attitude: deque[_Sample] = deque()
+        self._position: deque[Sample] = deque()
+        self._attitude: deque[Sample] = deque()
+        self._t_local = -math.inf  # when LOCAL_POSITION_NED last came
         self.home_down_m: float | None = None  # local z of the home position; None until it is known
         self._estimate: dict[str, str | None] = {}  # source (gps, ekf): why it is lost now, None while good; absent until good once
 
@@ -134,18 +148,29 @@ class TelemetryTracker:
             self.last_rejection = problem
         return problem
 
-    def _push(self, buffer: deque[_Sample], sample: _Sample) -> None:
-        if buffer and sample.t < buffer[-1].t:
-            return  # out of order: the buffer stays sorted
-        buffer.append(sample)
-        while buffer and buffer[0].t < sample.t - self.history_s:
-            buffer.popleft()
+    def _push(self, buffer: deque[Sample], sample: Sample) -> None:
+        push_sample(buffer, sample, self.history_s)
 
     def _on_local_position_ned(self, msg, t: float) -> str | None:
         values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
         if not _finite(values):
             return f"LOCAL_POSITION_NED holds a non-finite value: {values}"
-        self._push(self._position, _Sample(t, values))
+        self._push(self._position, Sample(t, values))
+        self._t_local = t
+        return None
+
+    def _on_global_position_int(self, msg, t: float) -> str | None:
+        """While the position is lost, the height above home and the climb rate it still
+        reports stand in for a LOCAL_POSITION_NED that has stopped (ArduCopter stops it some
+        15 s after its GPS goes; its barometric altitude goes on here). North and east stay
+        where they last were: visual odometry, where it serves, replaces them."""
+        values = (msg.relative_alt / 1000, msg.vz / 100)
+        if not _finite(values):
+            return f"GLOBAL_POSITION_INT holds a non-finite value: {values}"
+        if self.position_lost is not None and t - self._t_local > LOCAL_STOPPED_S and self._position:
+            north, east, *_ = self._position[-1].values
+            up, climb_down = values
+            self._push(self._position, Sample(t, (north, east, (self.home_down_m or 0.0) - up, 0.0, 0.0, climb_down)))
         return None
 
     def _on_home_position(self, msg, t: float) -> str | None:
@@ -158,7 +183,7 @@ class TelemetryTracker:
         values = (msg.roll, msg.pitch, msg.yaw)
         if not _finite(values):
             return f"ATTITUDE holds a non-finite value: {values}"
-        self._push(self._attitude, _Sample(t, values))
+        self._push(self._attitude, Sample(t, values))
         return None
 
     def _on_heartbeat(self, msg, t: float) -> str | None:
