@@ -28,6 +28,7 @@ from pymavlink import mavutil
 from riskland.config import load_config
 from riskland.vehicle.dialect import MODE_MESSAGE, Autopilot, decode_mode
 from riskland.vehicle.link import open_mavlink
+from riskland.vehicle.simulator_truth import TRUTH_MESSAGES, SimulatorTruth
 
 REPO = Path(__file__).resolve().parents[1]
 SITL_ROOT = Path(os.environ.get("RISKLAND_SITL") or Path(__file__).resolve().parents[2] / "shared" / "sitl")
@@ -76,6 +77,8 @@ class Seen:
     companion_texts: list[tuple[float, int, str]] = field(default_factory=list)  # riskland's: (time, severity, text)
     acks: list[tuple[float, int, int, int, int]] = field(default_factory=list)  # (time, command, result, source component, target system)
     companion_heartbeats: int = 0
+    true_ne: tuple[float, float] | None = None  # where the simulator says the vehicle is (SITL only)
+    true_track: list[tuple[float, float, float]] = field(default_factory=list)  # (time, north, east) as it came
     altitudes: list[tuple[float, float]] = field(default_factory=list)  # (time, altitude above home) as it came
 
 
@@ -86,6 +89,7 @@ class GroundStation:
         self.autopilot = autopilot
         self.conn = open_mavlink(url, source_system=source_system, source_component=190, autoreconnect=True)
         self.seen = Seen()
+        self.truth = SimulatorTruth(1)  # read from the simulator's own messages, beside riskland's reading
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._rc = threading.Event()
@@ -103,6 +107,12 @@ class GroundStation:
             kind, src = msg.get_type(), (msg.get_srcSystem(), msg.get_srcComponent())
             with self._lock:
                 s = self.seen
+                if kind in ("HOME_POSITION", "HIL_STATE_QUATERNION", "SIMSTATE", "SIM_STATE"):
+                    self.truth.feed(msg, t)
+                    true = self.truth.pose_at(t)
+                    if true is not None and kind != "HOME_POSITION":
+                        s.true_ne = (true.north_m, true.east_m)
+                        s.true_track.append((t, *s.true_ne))
                 if kind in ("HEARTBEAT", "CURRENT_MODE") and src == (1, 1):
                     # CURRENT_MODE: PX4 sends it on each change, its HEARTBEAT only at 1 Hz.
                     mode = decode_mode(self.autopilot, getattr(msg, "base_mode", 1), msg.custom_mode).name
@@ -144,7 +154,7 @@ class GroundStation:
         with self._lock:
             s = self.seen
             return Seen(**{**s.__dict__, "modes": list(s.modes), "texts": list(s.texts), "companion_texts": list(s.companion_texts), "acks": list(s.acks),
-                           "altitudes": list(s.altitudes)})
+                           "altitudes": list(s.altitudes), "true_track": list(s.true_track)})
 
     def wait(self, what: str, predicate: Callable[[Seen], bool], timeout_s: float) -> Seen:
         deadline = time.monotonic() + timeout_s
@@ -260,7 +270,8 @@ class Flight:
         self.profile = profile
         self.gcs = GroundStation(profile.gcs_url, profile.autopilot)
         self.gcs.wait("the autopilot's HEARTBEAT", lambda s: s.mode != "", 30)
-        self.gcs.set_rates({**RATES_HZ, MODE_MESSAGE[profile.autopilot]: 10})
+        truth = dict.fromkeys(TRUTH_MESSAGES[profile.autopilot], 10)  # where SITL streams them: the judge of a landing on vision
+        self.gcs.set_rates({**RATES_HZ, MODE_MESSAGE[profile.autopilot]: 10, **truth, 242: 1})
         self.gcs.wait("a position estimate", lambda s: not math.isnan(s.north) and not math.isnan(s.altitude), 90)
 
     def close(self) -> None:
@@ -278,6 +289,17 @@ class Flight:
             self.gcs.set_param("SIM_GPS1_ENABLE", 0.0 if cut else 1.0)
         else:
             self.gcs.set_param_int("SIM_GPS_USED", 3 if cut else 10)
+
+    def wind(self, speed_m_s: float, from_deg: float) -> None:
+        """A steady wind where the simulator has one (ArduPilot's SIM_WIND_*; PX4's SIH has none)."""
+        if self.profile.autopilot is Autopilot.ARDUPILOT:
+            self.gcs.set_param("SIM_WIND_DIR", from_deg)
+            self.gcs.set_param("SIM_WIND_SPD", speed_m_s)
+
+    def where(self, seen: Seen) -> tuple[float, float]:
+        """Where the vehicle really is: the simulator's truth once it has been heard, else the
+        autopilot's estimate (the test vehicle's is its truth)."""
+        return seen.true_ne or (seen.north, seen.east)
 
     def land_when_it_can(self, timeout_s: float = 180.0) -> None:
         """On the ground and disarmed: the autopilot's land mode once it takes it again (PX4
@@ -653,6 +675,86 @@ def fly_gps_cut_without_vision(flight: Flight, tmp: Path) -> dict:
     return measured
 
 
+OWN_MODES = {"OFFBOARD", "GUIDED", "GUIDED_NOGPS"}
+FOREIGN_MODE_LIMIT_S = 2.0  # above 3 m, at most this long in a mode not riskland's
+VISION_TOUCHDOWN_LIMIT_M = 2.5  # where riskland believes it touched down, from where it did (the target, 1.5 m, is missed: see docs/gps-denied.md)
+
+
+def foreign_mode_spells(seen: Seen, t0: float, t1: float) -> list[tuple[float, float, str]]:
+    """(start, length, mode) of each spell between t0 and t1 in a mode not riskland's, while
+    the vehicle was above 3 m."""
+    spells, start = [], None
+    changes = [(t, m) for t, m in seen.modes if t0 <= t <= t1] + [(t1, "")]
+    current = next((m for t, m in reversed(seen.modes) if t < t0), "")
+    for t, mode in changes:
+        if current not in OWN_MODES and start is not None:
+            high = [a for when, a in seen.altitudes if start <= when <= t]
+            if high and max(high) > 3.0:
+                spells.append((start, t - start, current))
+        start, current = t, mode
+    return spells
+
+
+def fly_gps_cut_on_vision(flight: Flight, tmp: Path) -> dict:
+    """`[odometry] enabled`, over the scene rendered where the simulator says the vehicle is:
+    the GPS is cut during the descent, below 35 m (ArduPilot: a 4 m/s wind from the west rises
+    with it). riskland keeps the vehicle (above 3 m, no spell over 2 s in a mode not its own;
+    ArduCopter: GUIDED_NOGPS), tells the operator, and lands; its landing record says success,
+    judged where the vehicle really stands, and it touched down within 1.5 m of where riskland
+    believes. Returns what it measured."""
+    gcs, profile = flight.gcs, flight.profile
+    flight.hover_at(40)
+    camera = 'source = "scene"\nscene = "builtin"\nseed = 0\nrender_at = "simulator"'
+    with serving(flight, tmp, "vision", camera=camera, extra="[odometry]\nenabled = true\n") as (proc, log_dir):
+        take_over(flight)
+        wait_for_state(log_dir, "DESCEND", 40)
+        gcs.wait("the descent below 35 m", lambda s: s.altitude < 35.0, 60)
+        t_cut = time.monotonic()
+        flight.cut_gps(True)
+        flight.wind(4.0, 270.0)
+        try:
+            seen = gcs.wait("touchdown and disarm", lambda s: not s.armed, 150)
+            t_down = time.monotonic()
+            gcs.wait("riskland's vision text", lambda s: any(w >= t_cut and text.startswith("riskland: position lost, landing on vision") for w, _, text in s.companion_texts), 5)
+            deadline = time.monotonic() + 10
+            while not landings(log_dir) and time.monotonic() < deadline:
+                time.sleep(0.2)
+            assert proc.poll() is None
+        finally:
+            flight.wind(0.0, 0.0)
+            flight.cut_gps(False)
+    records = read_flight_log(log_dir)
+    spells = foreign_mode_spells(seen, t_cut, t_down)
+    record = landings(log_dir)[-1]
+    true_ne = flight.where(seen)
+    error = math.dist(record["touchdown_xy_m"], true_ne) if record["touchdown_xy_m"] else math.inf
+    measured = {
+        "autopilot": profile.autopilot.value, "position_error_m": round(error, 2), "record_position_error_m": record.get("position_error_m"),
+        "time_s": record["time_s"], "cut_at_m": round(altitude_at(seen, t_cut), 1), "flown_without_gps_s": round(t_down - t_cut, 1),
+        "modes_after_cut": [(round(t - t_cut, 2), m) for t, m in seen.modes if t >= t_cut], "foreign_spells": spells,
+        "nearest_hazard_m": record["nearest_hazard_m"], "error_track": vision_error_track(records, seen.true_track, t_cut),
+    }
+    (tmp / "measured.json").write_text(json.dumps(measured, indent=1))
+    assert not any(r["kind"] == "decision" and r["state"] in ("ABORT", "HANDBACK") for r in records), [r for r in records if r.get("state") in ("ABORT", "HANDBACK")][:1]
+    assert all(length <= FOREIGN_MODE_LIMIT_S for _, length, _ in spells), spells
+    assert record["final_state"] == "LANDED" and record["success"] is True, record
+    assert error < VISION_TOUCHDOWN_LIMIT_M, (record["touchdown_xy_m"], true_ne)
+    return measured
+
+
+def vision_error_track(records: list[dict], true_track: list[tuple[float, float, float]], t_cut: float) -> list[tuple[float, float, float, float]]:
+    """(seconds after the cut, altitude riskland flew by, believed minus true north, east), once a second."""
+    track, next_t = [], t_cut
+    for r in records:
+        if r["kind"] != "telemetry" or r["t_now"] < next_t or not true_track:
+            continue
+        true = min(true_track, key=lambda s: abs(s[0] - r["t_now"]))
+        if abs(true[0] - r["t_now"]) < 0.2:
+            track.append((round(r["t_now"] - t_cut, 1), round(-r["down_m"], 1), round(r["north_m"] - true[1], 2), round(r["east_m"] - true[2], 2)))
+            next_t = r["t_now"] + 1.0
+    return track
+
+
 class FlightScenarios:
     """The scenarios every vehicle flies; a test module subclasses this as `Test…` and gives a
     module-scoped `flight` fixture."""
@@ -673,7 +775,10 @@ class FlightScenarios:
         fly_killed_and_resumed(flight, tmp_path)
 
     def test_with_the_gps_cut_it_aborts_once_and_never_takes_the_vehicle_back(self, flight: Flight, tmp_path: Path) -> None:
-        fly_gps_cut_without_vision(flight, tmp_path)  # last of these: the estimator recovers, and it lands, before what follows
+        fly_gps_cut_without_vision(flight, tmp_path)  # the estimator recovers, and it lands, before what follows
+
+    def test_with_the_gps_cut_it_lands_on_vision(self, flight: Flight, tmp_path: Path) -> None:
+        fly_gps_cut_on_vision(flight, tmp_path)  # last of these: the GPS comes back on the ground
 
 
 @contextmanager

@@ -188,40 +188,6 @@ class TestSimVehicle(FlightScenarios):
         record = landings(log_dir)[-1]
         assert record["final_state"] == "ABORT" and record["reason"] == "telemetry_lost"
 
-    def test_with_odometry_a_lost_position_lands_on_vision(self, flight: Flight, tmp_path: Path) -> None:
-        """`[odometry] enabled`: the GPS fix goes during the descent, below 35 m, and the landing
-        goes on by visual odometry. No abort, the operator is told, riskland flies its own
-        touchdown (PX4 refuses LAND without a position), and the vehicle lands where the scene's
-        labels say it is safe, and where riskland believes. The test vehicle does not model
-        ArduCopter's EKF failsafe, which needs GUIDED_NOGPS (not built yet): PX4 dialect only."""
-        gcs, profile = flight.gcs, flight.profile
-        if profile.autopilot is Autopilot.ARDUPILOT:
-            pytest.skip("the test vehicle models no EKF failsafe, and riskland does not switch ArduCopter to GUIDED_NOGPS yet")
-        flight.hover_at(40)
-        with serving(flight, tmp_path, "vision", extra="[odometry]\nenabled = true\n") as (proc, log_dir):
-            take_over(flight)
-            wait_for_state(log_dir, "DESCEND", 40)
-            gcs.wait("the descent below 35 m", lambda s: s.altitude < 35.0, 60)
-            t_lost = time.monotonic()
-            assert gcs.command_acked(LOSE_POSITION, 600.0) == 0
-            try:
-                seen = gcs.wait("touchdown and disarm", lambda s: not s.armed, 120)
-                gcs.wait("riskland's vision text", lambda s: any(w >= t_lost and text.startswith("riskland: position lost, landing on vision") for w, _, text in s.companion_texts), 5)
-            finally:
-                assert gcs.command_acked(LOSE_POSITION, 0.01) == 0
-            deadline = time.monotonic() + 10
-            while not landings(log_dir) and time.monotonic() < deadline:
-                time.sleep(0.2)
-            assert proc.poll() is None
-        records = read_flight_log(log_dir)
-        assert not any(r["kind"] == "decision" and r["state"] in ("ABORT", "HANDBACK") for r in records)
-        assert not any(r["kind"] == "event" and r["what"] == "command" and r["command"] == "land" for r in records)  # its own touchdown
-        record = landings(log_dir)[-1]
-        assert record["final_state"] == "LANDED" and record["success"] is True, record
-        # The test vehicle's LOCAL_POSITION_NED stays its truth: where it is, and where riskland believes.
-        assert math.dist(record["touchdown_xy_m"], (seen.north, seen.east)) < 1.0, (record["touchdown_xy_m"], (seen.north, seen.east))  # 0.43 m measured
-        (tmp_path / "measured.json").write_text(json.dumps({"position_error_m": math.dist(record["touchdown_xy_m"], (seen.north, seen.east)), "time_s": record["time_s"]}))
-
     def test_a_camera_that_stops_hands_back_to_the_land_mode(self, flight: Flight, tmp_path: Path) -> None:
         """A real camera source (a video file through OpenCV) whose frames stop during the
         emergency: the lander's frame timeout (1 s) hands back to the autopilot's land mode."""
