@@ -184,3 +184,32 @@ def test_when_the_gps_comes_back_the_position_blends_back_without_a_jump() -> No
     assert np.max(np.hypot(*(flown[:, :2] - flown[:, 2:]).T)) < 0.3  # never the drifting estimate
     steps = np.hypot(*np.diff(flown[:, :2], axis=0).T)
     assert steps.max() < 2.1 / 30 + 0.05  # 2.06 m/s of motion, and no jump on top
+
+
+@pytest.mark.parametrize("bias_m", [1.0, -1.5])
+def test_a_barometers_bias_is_learnt_in_the_descent_and_the_scale_holds_to_the_last_metres(bias_m: float) -> None:
+    """PX4 SIH's barometer read a metre low by the end of a landing on vision, and the ground's
+    scale is the height: a third of the motion at 3 m. Descending from 12 m to 2.5 m, weaving at
+    up to 2.4 m/s, with the reported altitude `bias_m` off the truth, the odometry finds the bias
+    within 0.15 m and keeps the drift bound; told the bias cannot be learnt, it does not. (Flat
+    ground: standing up, the bias learnt is the height above what fills the view, and this track
+    flies into a crown at 5 m.)"""
+    scene = generate_scene(3, SyntheticSpec(pedestrians=0, moving_cars=0, bikes=0))
+    camera = SceneCamera(scene, CAMERA)
+    frozen = dataclasses.replace(VisualOdometry(CAMERA).params, bias_prior_m=0.0, bias_walk_m_per_sqrt_s=0.0)
+    errors, flown = {}, 0.0
+    for learns, odometry in ((True, VisualOdometry(CAMERA)), (False, VisualOdometry(CAMERA, frozen))):
+        odometry.reset(0.0, 0.0)
+        previous = np.zeros(2)
+        for i in range(int(9.5 * FPS)):
+            t = i / FPS
+            ne = np.array([2.4 * math.sin(0.5 * t), 0.6 * t])
+            truth = Pose(float(ne[0]), float(ne[1]), -(12.0 - t), 0.03 * math.sin(t), 0.02 * math.cos(0.7 * t), 0.4)
+            step = odometry.update(camera.render(truth, t).image, t, dataclasses.replace(truth, down_m=truth.down_m + bias_m))
+            flown += float(np.linalg.norm(ne - previous)) if learns else 0.0
+            previous = ne
+        errors[learns] = float(np.linalg.norm(step.position_ne - ne))
+        if learns:
+            assert step.ok and step.height_bias_m == pytest.approx(bias_m, abs=0.15)
+    assert errors[True] <= DRIFT_BOUND * flown, errors
+    assert errors[False] > 3 * errors[True] and errors[False] > DRIFT_BOUND * flown, errors

@@ -17,6 +17,14 @@ from the keyframe itself, started from where the predicted motion puts them and 
 track back; a new keyframe is taken once fewer than half of its corners still hold. Tracking
 from the keyframe, not frame to frame, keeps the error from adding up at the frame rate.
 
+The ground's scale is the height above it, and a barometer's is off by a bias that drifts
+slowly (PX4 SIH's read a metre low by the end of a landing): a third of 3 m, a thirtieth of
+30 m. Off is linear in the height, off(x) = h·g(x), so with a bias b, C₂ − C₁ = (h₁+b)·g(x₁) −
+(h₂+b)·g(x₂): while the vehicle descends (the ground expands in view, and g(x₂) − g(x₁) varies
+over the corners) the inliers of each step are one least-squares measurement of b beside the
+displacement, which a Kalman filter folds into `height_bias_m` (the barometer's differences, not
+its level, carry the descent). Hovering, b is not observable and the estimate stands.
+
 Too few corners (water, a uniform roof, blur, the dark) or too wide a spread makes a step not
 `ok`, with its reason; the caller decides what a flight does then. Pure: frames, times and
 poses in, estimates out.
@@ -44,6 +52,13 @@ class OdometryParams:
     max_sigma_m: float = 0.05  # 1σ of one step's displacement above this: not ok
     rekey_fraction: float = 0.5  # a new keyframe once fewer of its corners than this hold
     coast_tau_s: float = 0.5  # through frames it cannot read, the last velocity fades over this
+    # The height bias: its prior 1σ, how fast it may drift (m/√s), the least a step's
+    # measurement of it is trusted to (frames share their keyframe, so they are not
+    # independent), and the least change of scale since the keyframe that measures it.
+    bias_prior_m: float = 2.0
+    bias_walk_m_per_sqrt_s: float = 0.05
+    bias_floor_m: float = 0.3
+    bias_min_scale_change: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -59,6 +74,7 @@ class OdometryStep:
     inliers: int  # of them, the ones that agree on the displacement
     ok: bool
     reason: str = ""  # why not ok
+    height_bias_m: float = 0.0  # what the reported altitude was taken to lack, learnt so far
 
     @property
     def position_ne(self) -> np.ndarray:
@@ -69,8 +85,12 @@ class OdometryStep:
 class _Keyframe:
     gray: np.ndarray
     corners: np.ndarray  # (n, 2) pixels
-    ground_offset: np.ndarray  # (n, 2) off(x₁): the corners' ground points from the vehicle
+    unit_offset: np.ndarray  # (n, 2) g(x₁): the corners' ground points from the vehicle, per metre of height
+    altitude_m: float  # the reported altitude h₁ when it was taken
     position: np.ndarray  # the vehicle's (north, east) when it was taken
+
+    def ground_offset(self, bias_m: float) -> np.ndarray:
+        return (self.altitude_m + bias_m) * self.unit_offset
 
 
 class VisualOdometry:
@@ -79,6 +99,10 @@ class VisualOdometry:
         self._key: _Keyframe | None = None
         self._last: OdometryStep | None = None
         self._origin = np.zeros(2)
+        # The barometer's bias outlives a restart of the track: it is the altitude's, not the track's.
+        self.height_bias_m = 0.0
+        self._bias_var = params.bias_prior_m ** 2
+        self._t_bias: float | None = None
 
     def reset(self, north_m: float, east_m: float) -> None:
         """Start over at a known position (the autopilot's last good one); the next frame keys."""
@@ -97,15 +121,19 @@ class VisualOdometry:
         if self._key is None or last is None:
             position = self._origin if last is None else last.position_ne
             return self._keyed(gray, level, self._step(t, position, 0.0, 0, 0, True, "keyframe"))
-        key = self._key
+        key, bias = self._key, self.height_bias_m
+        height = max(level.altitude_m + bias, 0.1)
         predicted = last.position_ne + np.array(last.velocity_ne_m_s) * (t - last.t)
-        guess = self.camera.ground_to_image(_shifted(level, predicted - key.position), key.ground_offset)
+        seen_from = Pose(*(predicted - key.position), -height, level.roll_rad, level.pitch_rad, level.yaw_rad)
+        guess = self.camera.ground_to_image(seen_from, key.ground_offset(bias))
         tracked, found = self._track(key.gray, gray, key.corners, guess)
         if tracked.shape[0] < self.params.min_inliers:
             return self._keyed(gray, level, self._coast(t, int(found.sum()), 0, f"{int(found.sum())} corners tracked"))
-        displacement = key.ground_offset[found] - ground_offsets(self.camera, level, tracked)
+        g1, g2 = key.unit_offset[found], ground_offsets(self.camera, _at_height(level, 1.0), tracked)
+        displacement = key.ground_offset(bias)[found] - height * g2
         inside = np.isfinite(displacement).all(axis=1)
-        estimate, sigma, inliers = _robust_mean(displacement[inside], self.camera.gsd_m(level.altitude_m))
+        estimate, sigma, near = _robust_mean(displacement[inside], self.camera.gsd_m(height))
+        inliers = int(near.sum())
         reason = ""
         if inliers < self.params.min_inliers:
             reason = f"{inliers} corners agree"
@@ -113,6 +141,7 @@ class VisualOdometry:
             reason = f"σ {sigma:.2f} m"
         if reason:
             return self._keyed(gray, level, self._coast(t, int(found.sum()), inliers, reason))
+        self._learn_bias(g1[inside][near], g2[inside][near], key.altitude_m, level.altitude_m, t)
         step = self._step(t, key.position + estimate, sigma, int(found.sum()), inliers, True, "")
         if inliers < self.params.rekey_fraction * key.corners.shape[0]:
             return self._keyed(gray, level, step)
@@ -126,7 +155,31 @@ class VisualOdometry:
         if last is not None and t > last.t:
             v = (position - last.position_ne) / (t - last.t)
             velocity = (float(v[0]), float(v[1]))
-        return OdometryStep(t, float(position[0]), float(position[1]), velocity, float(sigma), tracked, inliers, ok, reason)
+        return OdometryStep(t, float(position[0]), float(position[1]), velocity, float(sigma), tracked, inliers, ok, reason, self.height_bias_m)
+
+    def _learn_bias(self, g1: np.ndarray, g2: np.ndarray, h1: float, h2: float, t: float) -> None:
+        """One least-squares measurement of the height bias from a step's inliers, folded in:
+        d + b·(g₂ − g₁) = h₁·g₁ − h₂·g₂ for the unknowns d (2) and b."""
+        p = self.params
+        if self._t_bias is not None:
+            self._bias_var += p.bias_walk_m_per_sqrt_s ** 2 * max(t - self._t_bias, 0.0)
+        self._t_bias = t
+        n = g1.shape[0]
+        if n < 4 or abs(h1 - h2) < p.bias_min_scale_change * max(h2 + self.height_bias_m, 0.1):
+            return  # no expansion in view: the bias cannot be told from the motion
+        a = np.zeros((2 * n, 3))
+        a[0::2, 0], a[1::2, 1] = 1.0, 1.0
+        a[0::2, 2], a[1::2, 2] = g2[:, 0] - g1[:, 0], g2[:, 1] - g1[:, 1]
+        y = (h1 * g1 - h2 * g2).reshape(-1)
+        x, _, rank, _ = np.linalg.lstsq(a, y, rcond=None)
+        if rank < 3:
+            return
+        residual = y - a @ x
+        variance = float(residual @ residual) / max(2 * n - 3, 1) * float(np.linalg.inv(a.T @ a)[2, 2])
+        measured_var = max(variance, p.bias_floor_m ** 2)
+        gain = self._bias_var / (self._bias_var + measured_var)
+        self.height_bias_m += gain * (float(x[2]) - self.height_bias_m)
+        self._bias_var *= 1.0 - gain
 
     def _coast(self, t: float, tracked: int, inliers: int, reason: str) -> OdometryStep:
         """A frame it cannot read: on from the last estimate at a velocity that fades over
@@ -138,16 +191,17 @@ class VisualOdometry:
         fade = float(np.exp(-dt / tau))
         v = np.array(last.velocity_ne_m_s)
         position = last.position_ne + v * tau * (1.0 - fade)
-        return OdometryStep(t, float(position[0]), float(position[1]), (float(v[0] * fade), float(v[1] * fade)), np.inf, tracked, inliers, False, reason)
+        return OdometryStep(t, float(position[0]), float(position[1]), (float(v[0] * fade), float(v[1] * fade)), np.inf, tracked, inliers, False, reason,
+                            self.height_bias_m)
 
     def _keyed(self, gray: np.ndarray, level: Pose, step: OdometryStep) -> OdometryStep:
         """Take this frame as the keyframe, at the step's position; returns the step."""
         p = self.params
         corners = cv2.goodFeaturesToTrack(gray, p.max_corners, p.corner_quality, p.min_corner_distance_px)
         corners = np.zeros((0, 2), np.float32) if corners is None else corners.reshape(-1, 2)
-        offset = ground_offsets(self.camera, level, corners)
-        keep = np.isfinite(offset).all(axis=1)
-        self._key = _Keyframe(gray, corners[keep], offset[keep], step.position_ne)
+        unit = ground_offsets(self.camera, _at_height(level, 1.0), corners)
+        keep = np.isfinite(unit).all(axis=1)
+        self._key = _Keyframe(gray, corners[keep], unit[keep], level.altitude_m, step.position_ne)
         self._last = step
         return step
 
@@ -176,20 +230,20 @@ def ground_offsets(camera: CameraModel, pose: Pose, px: np.ndarray) -> np.ndarra
     return camera.image_to_ground(Pose(0.0, 0.0, pose.down_m, pose.roll_rad, pose.pitch_rad, pose.yaw_rad), np.asarray(px, float))
 
 
-def _shifted(level: Pose, ne: np.ndarray) -> Pose:
-    return Pose(float(ne[0]), float(ne[1]), level.down_m, level.roll_rad, level.pitch_rad, level.yaw_rad)
+def _at_height(level: Pose, height_m: float) -> Pose:
+    return Pose(0.0, 0.0, -height_m, level.roll_rad, level.pitch_rad, level.yaw_rad)
 
 
-def _robust_mean(samples: np.ndarray, gsd_m: float) -> tuple[np.ndarray, float, int]:
-    """The mean of the samples near their median, its 1σ (spread over √n) and their count."""
+def _robust_mean(samples: np.ndarray, gsd_m: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """The mean of the samples near their median, its 1σ (spread over √n), and which they are."""
     if samples.shape[0] == 0:
-        return np.zeros(2), np.inf, 0
+        return np.zeros(2), np.inf, np.zeros(0, bool)
     median = np.median(samples, axis=0)
     distance = np.linalg.norm(samples - median, axis=1)
     mad = 1.4826 * float(np.median(distance))
-    near = samples[distance <= max(3.0 * mad, 2.0 * gsd_m)]
-    n = near.shape[0]
-    if n < 2:
-        return median, np.inf, n
+    chosen = distance <= max(3.0 * mad, 2.0 * gsd_m)
+    near = samples[chosen]
+    if near.shape[0] < 2:
+        return median, np.inf, chosen
     spread = float(np.sqrt(np.mean(np.sum((near - near.mean(axis=0)) ** 2, axis=1)) / 2))
-    return near.mean(axis=0), spread / np.sqrt(n), n
+    return near.mean(axis=0), spread / np.sqrt(near.shape[0]), chosen
