@@ -72,7 +72,7 @@ class Recorder:
     def observe(self, decision: LanderDecision, telemetry: Telemetry | None, seen: object) -> None:
         self.observed.append(decision)
 
-    def record(self, decision: LanderDecision, telemetry: Telemetry | None, now: float, sent_t: float | None, frame_pose: object) -> None:
+    def record(self, decision: LanderDecision, telemetry: Telemetry | None, now: float, sent_t: float | None, frame_pose: object, position: object = None) -> None:
         self.recorded.append((decision, now, sent_t))
 
     def finish(self, final_state: str | None = None, reason: str = "") -> None:

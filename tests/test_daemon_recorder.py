@@ -138,3 +138,21 @@ def test_a_vehicle_outside_the_scene_is_noted_at_the_trigger(tmp_path: Path, sou
     inside = recorder(tmp_path / "inside", source)
     inside.begin(10.0, TRIGGER, "PX4", telemetry(10.0), None)
     assert inside.episode is not None and inside.episode.notes == []
+
+
+def test_with_odometry_what_the_position_rests_on_is_logged_beside_the_telemetry(tmp_path: Path, source: SceneSource) -> None:
+    """How far vision drifted from the GPS before an emergency, and what it read after the loss:
+    what a user checks to trust it over this ground. An unreadable step's σ is null, not Infinity."""
+    from riskland.perception.visual_odometry import OdometryStep
+    from riskland.perception.visual_position import PositionState
+
+    r = recorder(tmp_path, source)
+    blind = OdometryStep(0.0, 1.0, 2.0, (0.0, 0.0), float("inf"), 3, 0, False, "3 corners tracked", 0.8)
+    for now, position in ((0.0, PositionState("gps", 0.0, 0.42, None)), (0.5, PositionState("gps", 0.0, 0.5, None)), (1.0, PositionState("coast", 4.0, None, blind))):
+        r.record(decision(now), telemetry(now), now, None, None, position)
+    logged = [x for x in log_records(r) if x["kind"] == "position"]
+    assert [x["t_now"] for x in logged] == [0.0, 1.0]  # at the telemetry's 1 Hz in STANDBY
+    assert logged[0]["source"] == "gps" and logged[0]["drift_m"] == 0.42 and logged[0]["odometry"] is None
+    assert logged[1]["odometry"] == {"north_m": 1.0, "east_m": 2.0, "ok": False, "reason": "3 corners tracked", "inliers": 0, "sigma_m": None, "height_bias_m": 0.8}
+    r.logs.current.sync()
+    assert "Infinity" not in r.logs.current.path.read_text()

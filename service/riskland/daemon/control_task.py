@@ -102,7 +102,7 @@ class ControlTask:
         if commander is not None and telemetry is not None and decision.setpoint is not None and not self.watchdog.fired:
             commander.stream(decision.setpoint, telemetry, now)
             sent_t = self.clock()
-        self.recorder.record(decision, telemetry, now, sent_t, frame.pose if decision.frame is not None and frame is not None else None)
+        self.recorder.record(decision, telemetry, now, sent_t, frame.pose if decision.frame is not None and frame is not None else None, position)
         if decision.state is not self._last_state:
             self.status.line(decision.state, decision.event.value if decision.event else "", telemetry)
             self._last_state = decision.state

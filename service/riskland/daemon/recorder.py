@@ -9,6 +9,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import math
 import os
 import threading
 from collections.abc import Callable
@@ -26,6 +27,7 @@ from riskland.daemon.emergency_record import EmergencyFile, EmergencyRecord, sta
 from riskland.errors import RisklandError
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import load_risk_table, risk_lut
+from riskland.perception.visual_position import PositionState
 from riskland.records.decision_log import plain
 from riskland.records.flight_logs import FlightLogs, unused_path, utc_stamp
 from riskland.records.video import LandingVideo, LiveStream
@@ -43,6 +45,18 @@ def open_flight_logs(config: Config, wall: Callable[[], float]) -> FlightLogs:
         return FlightLogs(folder, wall, config.log.rotate_mb, config.log.keep_mb)
     except OSError as err:
         raise RisklandError(f"log.dir: cannot write the flight log in {folder} ({err.strerror})") from None
+
+
+def position_record(position: PositionState) -> dict[str, object]:
+    """What the position rests on, as the flight log keeps it: with the GPS, how far the
+    odometry drifted from it over the comparison window; without, the odometry's newest step."""
+    step = position.step
+    odometry = None
+    if step is not None:
+        odometry = {"north_m": round(step.north_m, 3), "east_m": round(step.east_m, 3), "ok": step.ok, "reason": step.reason, "inliers": step.inliers,
+                    "sigma_m": round(step.sigma_m, 4) if math.isfinite(step.sigma_m) else None, "height_bias_m": round(step.height_bias_m, 3)}
+    drift = position.drift_m
+    return {"source": position.source, "without_gps_s": round(position.without_gps_s, 3), "drift_m": None if drift is None else round(drift, 3), "odometry": odometry}
 
 
 class FlightRecorder:
@@ -89,14 +103,17 @@ class FlightRecorder:
         self.event("ready", header=True, url=url, **camera)
         self.prune()
 
-    def record(self, decision: LanderDecision, telemetry: Telemetry | None, now: float, sent_t: float | None, frame_pose: Pose | None) -> None:
+    def record(self, decision: LanderDecision, telemetry: Telemetry | None, now: float, sent_t: float | None, frame_pose: Pose | None,
+               position: PositionState | None = None) -> None:
         """A control step: every one in an emergency, those with an event otherwise, and the
-        telemetry at 1 Hz in STANDBY."""
+        telemetry (and what its position rests on, with odometry) at 1 Hz in STANDBY."""
         in_emergency = self.episode is not None
         if in_emergency or decision.event is not None:
             self.logs.current.write(decision, sent_t=sent_t, frame_pose=frame_pose)
         if telemetry is not None and (in_emergency or now - self._last_telemetry_record >= 1.0):
             self.logs.current.write_record({"kind": "telemetry", "t_now": now, **plain(telemetry)})
+            if position is not None:
+                self.logs.current.write_record({"kind": "position", "t_now": now, **position_record(position)})
             self._last_telemetry_record = now
 
     def prune(self) -> None:
