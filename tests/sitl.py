@@ -78,7 +78,7 @@ class Seen:
     acks: list[tuple[float, int, int, int, int]] = field(default_factory=list)  # (time, command, result, source component, target system)
     companion_heartbeats: int = 0
     true_ne: tuple[float, float] | None = None  # where the simulator says the vehicle is (SITL only)
-    true_track: list[tuple[float, float, float]] = field(default_factory=list)  # (time, north, east) as it came
+    true_track: list[tuple[float, ...]] = field(default_factory=list)  # (time, north, east, altitude, roll, pitch, yaw) as it came
     altitudes: list[tuple[float, float]] = field(default_factory=list)  # (time, altitude above home) as it came
 
 
@@ -112,7 +112,7 @@ class GroundStation:
                     true = self.truth.pose_at(t)
                     if true is not None and kind != "HOME_POSITION":
                         s.true_ne = (true.north_m, true.east_m)
-                        s.true_track.append((t, *s.true_ne))
+                        s.true_track.append((t, *s.true_ne, true.altitude_m, true.roll_rad, true.pitch_rad, true.yaw_rad))
                 if kind in ("HEARTBEAT", "CURRENT_MODE") and src == (1, 1):
                     # CURRENT_MODE: PX4 sends it on each change, its HEARTBEAT only at 1 Hz.
                     mode = decode_mode(self.autopilot, getattr(msg, "base_mode", 1), msg.custom_mode).name
@@ -734,6 +734,7 @@ def fly_gps_cut_on_vision(flight: Flight, tmp: Path) -> dict:
         "modes_after_cut": [(round(t - t_cut, 2), m) for t, m in seen.modes if t >= t_cut], "foreign_spells": spells,
         "nearest_hazard_m": record["nearest_hazard_m"], "error_track": vision_error_track(records, seen.true_track, t_cut),
     }
+    (tmp / "true_track.json").write_text(json.dumps(seen.true_track))
     (tmp / "measured.json").write_text(json.dumps(measured, indent=1))
     assert not any(r["kind"] == "decision" and r["state"] in ("ABORT", "HANDBACK") for r in records), [r for r in records if r.get("state") in ("ABORT", "HANDBACK")][:1]
     assert all(length <= FOREIGN_MODE_LIMIT_S for _, length, _ in spells), spells
@@ -742,7 +743,7 @@ def fly_gps_cut_on_vision(flight: Flight, tmp: Path) -> dict:
     return measured
 
 
-def vision_error_track(records: list[dict], true_track: list[tuple[float, float, float]], t_cut: float) -> list[tuple[float, float, float, float]]:
+def vision_error_track(records: list[dict], true_track: list[tuple[float, ...]], t_cut: float) -> list[tuple[float, float, float, float]]:
     """(seconds after the cut, altitude riskland flew by, believed minus true north, east), once a second."""
     track, next_t = [], t_cut
     for r in records:
