@@ -196,7 +196,7 @@ def test_a_barometers_bias_is_learnt_in_the_descent_and_the_scale_holds_to_the_l
     flies into a crown at 5 m.)"""
     scene = generate_scene(3, SyntheticSpec(pedestrians=0, moving_cars=0, bikes=0))
     camera = SceneCamera(scene, CAMERA)
-    frozen = dataclasses.replace(VisualOdometry(CAMERA).params, bias_prior_m=0.0, bias_walk_m_per_sqrt_s=0.0)
+    frozen = dataclasses.replace(VisualOdometry(CAMERA).params, bias_min_count=10**9)
     errors, flown = {}, 0.0
     for learns, odometry in ((True, VisualOdometry(CAMERA)), (False, VisualOdometry(CAMERA, frozen))):
         odometry.reset(0.0, 0.0)

@@ -22,8 +22,8 @@ slowly (PX4 SIH's read a metre low by the end of a landing): a third of 3 m, a t
 30 m. Off is linear in the height, off(x) = h·g(x), so with a bias b, C₂ − C₁ = (h₁+b)·g(x₁) −
 (h₂+b)·g(x₂): while the vehicle descends (the ground expands in view, and g(x₂) − g(x₁) varies
 over the corners) the inliers of each step are one least-squares measurement of b beside the
-displacement, which a Kalman filter folds into `height_bias_m` (the barometer's differences, not
-its level, carry the descent). Hovering, b is not observable and the estimate stands.
+displacement, and `height_bias_m` is their median over the last seconds (the barometer's
+differences, not its level, carry the descent). Hovering, b is not observable and it stands.
 
 Too few corners (water, a uniform roof, blur, the dark) or too wide a spread makes a step not
 `ok`, with its reason; the caller decides what a flight does then. Pure: frames, times and
@@ -32,6 +32,7 @@ poses in, estimates out.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import cv2
@@ -52,13 +53,21 @@ class OdometryParams:
     max_sigma_m: float = 0.05  # 1σ of one step's displacement above this: not ok
     rekey_fraction: float = 0.5  # a new keyframe once fewer of its corners than this hold
     coast_tau_s: float = 0.5  # through frames it cannot read, the last velocity fades over this
-    # The height bias: its prior 1σ, how fast it may drift (m/√s), the least a step's
-    # measurement of it is trusted to (frames share their keyframe, so they are not
-    # independent), and the least change of scale since the keyframe that measures it.
-    bias_prior_m: float = 2.0
-    bias_walk_m_per_sqrt_s: float = 0.05
-    bias_floor_m: float = 0.3
+    # The height bias: the median of the steps' measurements over the last `bias_window_s`,
+    # once there are `bias_min_count` of them (one frame over a roof, or a misfit, must not
+    # set it: the flat-ground model has one height for everything in view); a measurement
+    # needs this change of scale since the keyframe, and its corners within this of the
+    # flat-ground fit (ground pixels: a moving car, a wind-shaken crown stray further).
+    bias_window_s: float = 3.0
+    bias_min_count: int = 8
     bias_min_scale_change: float = 0.02
+    bias_max_residual_px: float = 1.0
+    bias_max_spread_m: float = 1.0  # the corners' own biases spread wider (relief, noise): no measurement
+    # Measured only this low, where a metre of bias is a tenth of the scale and more, and the
+    # view is mostly the ground round the chosen spot; higher up a roof can fill the view,
+    # and its height passes for a bias (over the 2.5D campus scenes, 5 m learnt at 20 m).
+    bias_below_m: float = 12.0
+    bias_max_m: float = 3.0  # no barometer is off by more; beyond it the view is not the ground
 
 
 @dataclass(frozen=True)
@@ -101,8 +110,7 @@ class VisualOdometry:
         self._origin = np.zeros(2)
         # The barometer's bias outlives a restart of the track: it is the altitude's, not the track's.
         self.height_bias_m = 0.0
-        self._bias_var = params.bias_prior_m ** 2
-        self._t_bias: float | None = None
+        self._bias_seen: deque[tuple[float, float]] = deque()  # (t, measured bias)
 
     def reset(self, north_m: float, east_m: float) -> None:
         """Start over at a known position (the autopilot's last good one); the next frame keys."""
@@ -158,13 +166,16 @@ class VisualOdometry:
         return OdometryStep(t, float(position[0]), float(position[1]), velocity, float(sigma), tracked, inliers, ok, reason, self.height_bias_m)
 
     def _learn_bias(self, g1: np.ndarray, g2: np.ndarray, h1: float, h2: float, t: float) -> None:
-        """One least-squares measurement of the height bias from a step's inliers, folded in:
-        d + b·(g₂ − g₁) = h₁·g₁ − h₂·g₂ for the unknowns d (2) and b."""
+        """One least-squares measurement of the height bias from a step's inliers,
+        d + b·(g₂ − g₁) = h₁·g₁ − h₂·g₂ for the unknowns d (2) and b, and the bias from the
+        recent ones."""
         p = self.params
-        if self._t_bias is not None:
-            self._bias_var += p.bias_walk_m_per_sqrt_s ** 2 * max(t - self._t_bias, 0.0)
-        self._t_bias = t
+        seen = self._bias_seen
+        while seen and seen[0][0] < t - p.bias_window_s:
+            seen.popleft()
         n = g1.shape[0]
+        if h2 + self.height_bias_m > p.bias_below_m:
+            return
         if n < 4 or abs(h1 - h2) < p.bias_min_scale_change * max(h2 + self.height_bias_m, 0.1):
             return  # no expansion in view: the bias cannot be told from the motion
         a = np.zeros((2 * n, 3))
@@ -174,12 +185,20 @@ class VisualOdometry:
         x, _, rank, _ = np.linalg.lstsq(a, y, rcond=None)
         if rank < 3:
             return
-        residual = y - a @ x
-        variance = float(residual @ residual) / max(2 * n - 3, 1) * float(np.linalg.inv(a.T @ a)[2, 2])
-        measured_var = max(variance, p.bias_floor_m ** 2)
-        gain = self._bias_var / (self._bias_var + measured_var)
-        self.height_bias_m += gain * (float(x[2]) - self.height_bias_m)
-        self._bias_var *= 1.0 - gain
+        residual = (y - a @ x).reshape(-1, 2)
+        spread = float(np.sum(residual ** 2)) / max(2 * n - 3, 1)
+        if spread > (p.bias_max_residual_px * self.camera.gsd_m(max(h2 + self.height_bias_m, 0.1))) ** 2:
+            return  # the corners do not fit one flat ground moving under one camera
+        # Each corner's own bias, the one that would zero its residual: a roof or a crown in
+        # view pulls the fit, but spreads these by its height, and the ground's are the median.
+        u = g2 - g1
+        each = x[2] + np.sum(residual * u, axis=1) / np.maximum(np.sum(u * u, axis=1), 1e-12)
+        median = float(np.median(each))
+        if 1.4826 * float(np.median(np.abs(each - median))) > p.bias_max_spread_m:
+            return  # not one flat ground in view, or too little expansion to tell
+        seen.append((t, min(max(median, -p.bias_max_m), p.bias_max_m)))
+        if len(seen) >= p.bias_min_count:
+            self.height_bias_m = float(np.median([b for _, b in seen]))
 
     def _coast(self, t: float, tracked: int, inliers: int, reason: str) -> OdometryStep:
         """A frame it cannot read: on from the last estimate at a velocity that fades over
