@@ -319,7 +319,9 @@ class MavlinkVehicle:
                 self._set_mode("AUTO.TAKEOFF", "NAV_TAKEOFF")
             pose = self.vehicle.pose
             self.vehicle.hold_at(pose.north_m, pose.east_m, altitude)
-            self._held, self._takeoff_alt = True, altitude
+            # A takeoff flies itself: a companion's last attitude target, seconds old, must not
+            # win over it (after a landing on vision riskland streams until its disarm).
+            self._held, self._takeoff_alt, self.target = True, altitude, None
             return mavlink.MAV_RESULT_ACCEPTED
         if c == mavlink.MAV_CMD_NAV_LAND:
             if self._px4_failsafe_position():
