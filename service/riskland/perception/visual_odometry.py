@@ -149,7 +149,7 @@ class VisualOdometry:
             reason = f"σ {sigma:.2f} m"
         if reason:
             return self._keyed(gray, level, self._coast(t, int(found.sum()), inliers, reason))
-        self._learn_bias(g1[inside][near], g2[inside][near], key.altitude_m, level.altitude_m, t)
+        self._learn_bias(g1[inside][near], g2[inside][near], key.altitude_m, level.altitude_m, height, t)
         step = self._step(t, key.position + estimate, sigma, int(found.sum()), inliers, True, "")
         if inliers < self.params.rekey_fraction * key.corners.shape[0]:
             return self._keyed(gray, level, step)
@@ -165,18 +165,18 @@ class VisualOdometry:
             velocity = (float(v[0]), float(v[1]))
         return OdometryStep(t, float(position[0]), float(position[1]), velocity, float(sigma), tracked, inliers, ok, reason, self.height_bias_m)
 
-    def _learn_bias(self, g1: np.ndarray, g2: np.ndarray, h1: float, h2: float, t: float) -> None:
+    def _learn_bias(self, g1: np.ndarray, g2: np.ndarray, h1: float, h2: float, height: float, t: float) -> None:
         """One least-squares measurement of the height bias from a step's inliers,
         d + b·(g₂ − g₁) = h₁·g₁ − h₂·g₂ for the unknowns d (2) and b, and the bias from the
-        recent ones."""
+        recent ones; `height` is the step's h₂ with the bias as it stands."""
         p = self.params
         seen = self._bias_seen
         while seen and seen[0][0] < t - p.bias_window_s:
             seen.popleft()
         n = g1.shape[0]
-        if h2 + self.height_bias_m > p.bias_below_m:
+        if height > p.bias_below_m:
             return
-        if n < 4 or abs(h1 - h2) < p.bias_min_scale_change * max(h2 + self.height_bias_m, 0.1):
+        if n < 4 or abs(h1 - h2) < p.bias_min_scale_change * height:
             return  # no expansion in view: the bias cannot be told from the motion
         a = np.zeros((2 * n, 3))
         a[0::2, 0], a[1::2, 1] = 1.0, 1.0
@@ -187,7 +187,7 @@ class VisualOdometry:
             return
         residual = (y - a @ x).reshape(-1, 2)
         spread = float(np.sum(residual ** 2)) / max(2 * n - 3, 1)
-        if spread > (p.bias_max_residual_px * self.camera.gsd_m(max(h2 + self.height_bias_m, 0.1))) ** 2:
+        if spread > (p.bias_max_residual_px * self.camera.gsd_m(height)) ** 2:
             return  # the corners do not fit one flat ground moving under one camera
         # Each corner's own bias, the one that would zero its residual: a roof or a crown in
         # view pulls the fit, but spreads these by its height, and the ground's are the median.
