@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 import subprocess
 import sys
@@ -35,8 +36,16 @@ def test_the_replayed_video_is_the_live_one(tmp_path: Path) -> None:
 
     config = Config()
     config = dataclasses.replace(config, log=dataclasses.replace(config.log, video=True))
-    landing, _ = land_once(tmp_path / "logs", config)
+    heap = len(gc.get_objects())
+
+    async def frozen(daemon: object) -> int:
+        return gc.get_freeze_count()
+
+    landing, frozen_objects = land_once(tmp_path / "logs", config, after=frozen)
     assert landing["landed"] and landing["video"]["dropped_frames"] == 0, landing
+    # The heap at startup (here the test runner's too) is out of the collector's sight: a full
+    # collection during a landing, over all of it, stalled the control loop past the watchdog.
+    assert frozen_objects >= heap, (frozen_objects, heap)
     live = Path(landing["video"]["path"])
     (flight_log,) = (tmp_path / "logs").glob("flight-*.jsonl")
     out = subprocess.run([sys.executable, "-m", "riskland.cli", "replay", str(flight_log), "--out", str(tmp_path / "replay")], capture_output=True, text=True, timeout=300)

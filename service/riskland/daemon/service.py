@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import signal
 import time
@@ -144,6 +145,12 @@ class Daemon:
                     ("status", self.status.run(self.control.state, self.config.service.status_interval_s)),
                 )
             ]
+            # What is here now (torch, the model, the scene and, in a test, the test runner's
+            # heap) lives as long as the process: out of the collector's sight, so that a full
+            # collection during a landing scans only what the landing made. A full pass over a
+            # heap of a few million objects holds the GIL for longer than `stall_timeout_s`.
+            gc.collect()
+            gc.freeze()
             self.watchdog.start()
             done, _ = await asyncio.wait([stop, *self._tasks], return_when=asyncio.FIRST_COMPLETED)
             for task in done:
