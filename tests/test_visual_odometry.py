@@ -143,7 +143,8 @@ def test_over_ground_it_cannot_read_it_stops_steering_and_descends_where_it_is()
     steered, the wind's share) and sinks at lander.touchdown_rate_m_s where it is
     (docs/gps-denied.md says why that beats the autopilot's land mode)."""
     n = 2000
-    scene = Scene("water", np.full((n, n, 3), (140, 90, 40), np.uint8), 0.1, np.full((n, n), int(Cls.GRASS), np.uint8))
+    # Labelled grass, so that the lander takes it, but plain at every scale as calm water is.
+    scene = Scene("water", np.full((n, n, 3), (140, 90, 40), np.uint8), 0.1, np.full((n, n), int(Cls.GRASS), np.uint8), detail_contrast=0.0)
     config = _with_odometry(True)
     result = fly_landing(scene, Pose.at(0.0, 0.0, 30.0), config, LabelSegmenter(), flight=FlightConfig(gps_loss_after_s=2.0), seed=1)
     blind = next(d for d in result.decisions if d.event is Event.VISION_BLIND)

@@ -24,6 +24,7 @@ import numpy as np
 
 from riskland.config import read_toml
 from riskland.emulation.agents import AgentBoxes, AgentTracks
+from riskland.emulation.ground_detail import CONTRAST
 from riskland.errors import RisklandError
 from riskland.perception.classes import Cls
 from riskland.perception.encodings import ENCODINGS, IGNORE, RISKLAND, ColourEncoding
@@ -31,7 +32,7 @@ from riskland.geometry import GroundGrid
 
 DEFAULT_HFOV_DEG = 82.1
 _VIDEO_SUFFIXES = {".mp4", ".mov", ".avi", ".mkv", ".m4v", ".webm"}
-_MANIFEST_KEYS = {"name", "background", "metres_per_pixel", "altitude_m", "srt", "hfov_deg", "labels", "labels_encoding", "agents", "agents_fps", "heights"}
+_MANIFEST_KEYS = {"name", "background", "metres_per_pixel", "altitude_m", "srt", "hfov_deg", "labels", "labels_encoding", "agents", "agents_fps", "heights", "detail_contrast"}
 HEIGHT_UNIT_M = 0.01  # a heights PNG holds centimetres
 
 
@@ -78,6 +79,9 @@ class Scene:
     agents: AgentTracks = field(default_factory=AgentTracks.empty)
     dynamic: bool = True
     heights_m: np.ndarray | None = None  # float32 metres above the local ground; None: flat
+    # The ground's texture below the background's resolution, each octave's share of the
+    # brightness (emulation/ground_detail.py); 0 for a surface plain at every scale.
+    detail_contrast: float = CONTRAST
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.metres_per_pixel) and self.metres_per_pixel > 0):
@@ -86,6 +90,8 @@ class Scene:
             raise SceneError(f"scene {self.name!r}: labels are {self.labels.shape[::-1]} px, background {self.shape_px[::-1]} px")
         if self.heights_m is not None and self.heights_m.shape != self.shape_px:
             raise SceneError(f"scene {self.name!r}: heights are {self.heights_m.shape[::-1]} px, background {self.shape_px[::-1]} px")
+        if not 0.0 <= self.detail_contrast <= 0.3:
+            raise SceneError(f"scene {self.name!r}: detail_contrast must be within 0..0.3 (a share of the brightness), got {self.detail_contrast!r}")
 
     def surface_height_m(self, north_m: float, east_m: float) -> float:
         """The height of the surface at a ground point (0 where the scene is flat or ends)."""
@@ -144,6 +150,8 @@ class Scene:
         if len(self.agents):
             self.agents.write_sdd(folder / "agents.txt")
             lines += ['agents = "agents.txt"', f"agents_fps = {self.agents.fps!r}"]
+        if self.detail_contrast != CONTRAST:
+            lines.append(f"detail_contrast = {self.detail_contrast!r}")
         (folder / "scene.toml").write_text("\n".join(lines) + "\n", encoding="utf-8")
         return folder / "scene.toml"
 
@@ -269,7 +277,8 @@ def load_scene(path: str | Path) -> Scene:
         fps = _number(data, "agents_fps", manifest) if "agents_fps" in data else 30.0
         agents = AgentTracks.read_sdd(_file(base, data, "agents", manifest), fps)
     name = data.get("name", manifest.parent.name if manifest.name == "scene.toml" else manifest.stem)
+    detail = _number(data, "detail_contrast", manifest) if "detail_contrast" in data else CONTRAST
     try:
-        return Scene(str(name), background, mpp, labels, agents, heights_m=heights)
+        return Scene(str(name), background, mpp, labels, agents, heights_m=heights, detail_contrast=detail)
     except SceneError as err:
         raise SceneError(f"{manifest}: {err}") from None

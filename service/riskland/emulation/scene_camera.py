@@ -11,6 +11,9 @@ A scene with heights is seen in true perspective (emulation/relief.py casts the 
 crowns lean away from the point below the camera, shift as it moves and hide what lies behind
 them. Agents walk on the ground, so they show only where the ray meets the ground. Every view
 carries the depth along the optical axis: the truth for tests, and a depth camera's frame.
+
+Below the altitude where the camera's pixels are finer than the scene's, the ground gets the
+texture that its photo is too coarse to hold (emulation/ground_detail.py), as real ground has.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import numpy as np
 
 from riskland.camera_view import CameraView
 from riskland.emulation.agents import AgentBoxes
+from riskland.emulation.ground_detail import GroundDetail
 from riskland.emulation.relief import Relief, ray_depth_m
 from riskland.emulation.scene import Scene
 from riskland.emulation.synthetic import car_top
@@ -67,6 +71,8 @@ class SceneCamera:
     def __init__(self, scene: Scene, camera: CameraModel) -> None:
         self.scene = scene
         self.camera = camera
+        # The ground's texture below the scene image's resolution, seen low down.
+        self.detail = GroundDetail(scene.grid, scene.detail_contrast) if scene.detail_contrast > 0 else None
         self.relief = Relief(scene.heights_m, scene.grid) if scene.heights_m is not None else None
         # Without labels the scene still knows where it has ground, if not what it is.
         self._classes = scene.labels if scene.labels is not None else np.full(scene.shape_px, int(Cls.UNKNOWN), np.uint8)
@@ -79,10 +85,12 @@ class SceneCamera:
         if hits is None:
             image = render_from_ground(scene.image_at(t), scene.grid, camera, pose, interpolation=cv2.INTER_LINEAR, border_mode=cv2.BORDER_REFLECT)
             labels = render_from_ground(classes, scene.grid, camera, pose, border_value=NO_GROUND)
+            image = self._detailed(image, labels, camera, pose, None)
             self._draw_agents(image, labels, pose, t, camera)
             return CameraView(image, labels, pose, t, ray_depth_m(camera, pose, 0.0))
         image = cv2.remap(scene.image_at(t), hits.map_col, hits.map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
         labels = cv2.remap(classes, hits.map_col, hits.map_row, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=NO_GROUND)
+        image = self._detailed(image, labels, camera, pose, (hits.map_col, hits.map_row))
         # Agents walk on the ground: where a ray meets a roof or a crown first, they are hidden.
         with_agents, agent_labels = image.copy(), labels.copy()
         if self._draw_agents(with_agents, agent_labels, pose, t, camera):
@@ -90,6 +98,16 @@ class SceneCamera:
             cv2.copyTo(with_agents, ground, image)
             cv2.copyTo(agent_labels, ground, labels)
         return CameraView(image, labels, pose, t, ray_depth_m(camera, pose, hits.height_m))
+
+    def _detailed(self, image: np.ndarray, labels: np.ndarray, camera: CameraModel, pose: Pose, cells: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+        """The view with the ground's fine texture, except on water, which has none."""
+        if self.detail is None:
+            return image
+        factor = self.detail.factor(camera, pose, cells)
+        if factor is None:
+            return image
+        factor[labels == Cls.WATER] = 0.0
+        return np.clip(np.rint(image * (1.0 + factor[..., None])), 0, 255).astype(np.uint8)
 
     def _draw_agents(self, image: np.ndarray, labels: np.ndarray, pose: Pose, t: float, camera: CameraModel) -> bool:
         """Draw the agents in view as ground polygons; whether any was."""
