@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -214,3 +215,56 @@ def test_a_barometers_bias_is_learnt_in_the_descent_and_the_scale_holds_to_the_l
             assert step.ok and step.height_bias_m == pytest.approx(bias_m, abs=0.15)
     assert errors[True] <= DRIFT_BOUND * flown, errors
     assert errors[False] > 3 * errors[True] and errors[False] > DRIFT_BOUND * flown, errors
+
+
+def test_what_walks_through_the_view_does_not_carry_the_odometry_along() -> None:
+    """2 m over plain paving (its grain only) a cart-sized box (1.6 m, a sharp checkered top)
+    crosses below at 1.2 m/s, covering up to half the view, while the vehicle drifts 0.3 m/s.
+    The box's corners are the strongest in view and it is the ground's that count: corners are
+    found cell by cell, and the ground's are the ones where the last velocity puts them. (Over
+    quad_video2 a person filling half the view took the median along, and the lander after
+    it: 14.8 m off.)"""
+    n = 800
+    rng = np.random.default_rng(1)
+    stains = cv2.GaussianBlur(rng.normal(0.0, 1.0, (n, n)).astype(np.float32), (0, 0), 4.0)
+    grey = np.clip(128 + 6 * stains / stains.std(), 0, 255).astype(np.uint8)
+    camera = SceneCamera(Scene("paving", cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR), 0.05, np.full((n, n), int(Cls.PAVED), np.uint8)), CAMERA)
+    odometry = VisualOdometry(CAMERA)
+    start = np.array([1.0, -1.0])
+    odometry.reset(*start)
+    covered = []
+    squares = [(a, b) for a in range(4) for b in range(4)]
+    for i in range(int(4 * FPS)):
+        t = i / FPS
+        ne = start + np.array([0.3, 0.1]) * t
+        pose = Pose(float(ne[0]), float(ne[1]), -2.0, 0.02 * math.sin(t), 0.02 * math.cos(t), 0.2)
+        image = camera.render(pose, t).image.copy()
+        corner = start + np.array([-2.8 + 1.2 * t, -0.8])
+        for a, b in squares:  # the top, 4 × 4 squares of dark and light
+            square = corner + 0.4 * np.array([[a, b], [a, b + 1], [a + 1, b + 1], [a + 1, b]], float)
+            colour = (30, 30, 30) if (a + b) % 2 else (230, 230, 230)
+            cv2.fillConvexPoly(image, np.round(CAMERA.ground_to_image(pose, square)).astype(np.int32), colour)
+        box = corner + np.array([[0.0, 0.0], [0.0, 1.6], [1.6, 1.6], [1.6, 0.0]])
+        mask = np.zeros(image.shape[:2], np.uint8)
+        cv2.fillConvexPoly(mask, np.round(CAMERA.ground_to_image(pose, box)).astype(np.int32), 1)
+        covered.append(mask.mean())
+        step = odometry.update(image, t, pose)
+    assert max(covered) > 0.35
+    assert step.ok and np.hypot(*(step.position_ne - ne)) < 0.05, (step, ne)
+
+
+def test_a_step_that_no_multirotor_could_fly_is_not_ok() -> None:
+    """The whole view jumps 1.5 m between two frames 1/15 s apart (a frame from elsewhere, a
+    stale timestamp): 22 m/s of velocity change is no vehicle's, and the track coasts on."""
+    scene = generate_scene(3, SyntheticSpec(pedestrians=0, moving_cars=0, bikes=0))
+    camera = SceneCamera(scene, CAMERA)
+    odometry = VisualOdometry(CAMERA)
+    odometry.reset(0.0, 0.0)
+    for i in range(10):
+        pose = Pose.at(0.1 * i, 0.0, 15.0)
+        step = odometry.update(camera.render(pose, i / FPS).image, i / FPS, pose)
+    assert step.ok
+    elsewhere = Pose.at(1.0 + 1.5, 0.0, 15.0)
+    jumped = odometry.update(camera.render(elsewhere, 10 / FPS).image, 10 / FPS, Pose.at(1.0, 0.0, 15.0))
+    assert not jumped.ok and "velocity change" in jumped.reason, jumped
+    assert jumped.north_m == pytest.approx(step.north_m + step.velocity_ne_m_s[0] * odometry.params.coast_tau_s * (1 - math.exp(-1 / (FPS * odometry.params.coast_tau_s))), abs=1e-6)

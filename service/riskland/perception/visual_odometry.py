@@ -10,9 +10,13 @@ written in the world (the attitude turns them),
 where off(x) is the horizontal offset from the vehicle to where x's ray meets the ground. Every
 tracked corner is then one closed-form measurement of the displacement; the attitude is the
 autopilot's, so rotation costs nothing. A corner on a roof or a crown h up measures the
-displacement wrong by h/altitude of its own image motion, so the estimate is the median, then
-the mean of the corners near it (3 MADs, at least 2 ground pixels), and its 1σ is their spread
-over √n. Corners are found (Shi-Tomasi) in a keyframe and followed by pyramidal Lucas-Kanade
+displacement wrong by h/altitude of its own image motion, and one on a person or a cart by
+that thing's own motion. So the estimate is the median of the corners near where the last
+velocity puts the ground (within what 10 m/s² allows since the last frame; all of them where
+too few are), then the mean of the corners near that median (3 MADs, at least 2 ground
+pixels), and its 1σ is their spread over √n. A step whose velocity changed faster than a
+multirotor can is not ok. Corners are found (Shi-Tomasi) cell by cell in a keyframe, so that
+one high-contrast thing in view cannot take them all, and followed by pyramidal Lucas-Kanade
 from the keyframe itself, started from where the predicted motion puts them and checked by a
 track back; a new keyframe is taken once fewer than half of its corners still hold. Tracking
 from the keyframe, not frame to frame, keeps the error from adding up at the frame rate.
@@ -24,6 +28,8 @@ slowly (PX4 SIH's read a metre low by the end of a landing): a third of 3 m, a t
 over the corners) the inliers of each step are one least-squares measurement of b beside the
 displacement, and `height_bias_m` is their median over the last seconds (the barometer's
 differences, not its level, carry the descent). Hovering, b is not observable and it stands.
+Each keyframe's stretch is linear in b too, so a new bias moves the whole way flown since the
+start by (b' − b)·Σ(g₁ − g₂) at once, the stretches flown before it was learnt included.
 
 Too few corners (water, a uniform roof, blur, the dark) or too wide a spread makes a step not
 `ok`, with its reason; the caller decides what a flight does then. Pure: frames, times and
@@ -32,6 +38,7 @@ poses in, estimates out.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from dataclasses import dataclass
 
@@ -44,7 +51,10 @@ from riskland.geometry import CameraModel, Pose
 @dataclass(frozen=True)
 class OdometryParams:
     max_corners: int = 150
-    corner_quality: float = 0.01  # Shi-Tomasi, relative to the strongest corner
+    corner_quality: float = 0.01  # Shi-Tomasi, relative to the strongest corner of its cell
+    # Corners are looked for cell by cell: one high-contrast thing in view (a cart 2 m below)
+    # otherwise takes every corner, and the median follows it (a 14.8 m runaway over quad_video2).
+    corner_grid: tuple[int, int] = (3, 4)  # rows, columns
     min_corner_distance_px: int = 10
     window_px: int = 15
     pyramid_levels: int = 2
@@ -53,6 +63,10 @@ class OdometryParams:
     max_sigma_m: float = 0.05  # 1σ of one step's displacement above this: not ok
     rekey_fraction: float = 0.5  # a new keyframe once fewer of its corners than this hold
     coast_tau_s: float = 0.5  # through frames it cannot read, the last velocity fades over this
+    # No multirotor changes its velocity faster than this (30° of tilt is 5.7 m/s²): a step that
+    # says so has followed something that moves, not the ground, and is not ok.
+    max_accel_m_s2: float = 10.0
+    velocity_margin_m_s: float = 0.5  # ... beyond the steps' own noise
     # The height bias: the median of the steps' measurements over the last `bias_window_s`,
     # once there are `bias_min_count` of them (one frame over a roof, or a misfit, must not
     # set it: the flat-ground model has one height for everything in view); a measurement
@@ -105,16 +119,19 @@ class _Keyframe:
 class VisualOdometry:
     def __init__(self, camera: CameraModel, params: OdometryParams = OdometryParams()) -> None:
         self.camera, self.params = camera, params
-        self._key: _Keyframe | None = None
-        self._last: OdometryStep | None = None
-        self._origin = np.zeros(2)
         # The barometer's bias outlives a restart of the track: it is the altitude's, not the track's.
         self.height_bias_m = 0.0
         self._bias_seen: deque[tuple[float, float]] = deque()  # (t, measured bias)
+        self.reset(0.0, 0.0)
 
     def reset(self, north_m: float, east_m: float) -> None:
         """Start over at a known position (the autopilot's last good one); the next frame keys."""
-        self._key, self._last, self._origin = None, None, np.array([north_m, east_m], float)
+        self._key: _Keyframe | None = None
+        self._last: OdometryStep | None = None
+        self._origin = np.array([north_m, east_m], float)
+        self._last_ok: OdometryStep | None = None  # the newest ok step with a velocity, since the start
+        # d(position)/d(bias): the finished keyframes' stretches' sum, and the current one's.
+        self._lever, self._stretch_lever = np.zeros(2), np.zeros(2)
 
     @property
     def last(self) -> OdometryStep | None:
@@ -140,7 +157,12 @@ class VisualOdometry:
         g1, g2 = key.unit_offset[found], ground_offsets(self.camera, _at_height(level, 1.0), tracked)
         displacement = key.ground_offset(bias)[found] - height * g2
         inside = np.isfinite(displacement).all(axis=1)
-        estimate, sigma, near = _robust_mean(displacement[inside], self.camera.gsd_m(height))
+        # The ground moves as the vehicle can: the corners near where the last velocity puts
+        # them are the ground's, and what walks or drives through the view is not, however
+        # much of it there is (a person filling half the view 2 m up took the median along).
+        dt = t - last.t
+        reach = 0.5 * self.params.max_accel_m_s2 * dt * dt + self.params.velocity_margin_m_s * dt
+        estimate, sigma, near = _robust_mean(displacement[inside], self.camera.gsd_m(height), predicted - key.position, reach, self.params.min_inliers)
         inliers = int(near.sum())
         reason = ""
         if inliers < self.params.min_inliers:
@@ -149,8 +171,22 @@ class VisualOdometry:
             reason = f"σ {sigma:.2f} m"
         if reason:
             return self._keyed(gray, level, self._coast(t, int(found.sum()), inliers, reason))
-        self._learn_bias(g1[inside][near], g2[inside][near], key.altitude_m, level.altitude_m, height, t)
         step = self._step(t, key.position + estimate, sigma, int(found.sum()), inliers, True, "")
+        if jump := self._jump(step):
+            # The key stays: once what moves has left the view, its ground is found again.
+            self._last = self._coast(t, step.tracked, inliers, jump)
+            return self._last
+        g1, g2 = g1[inside][near], g2[inside][near]
+        self._stretch_lever = np.mean(g1 - g2, axis=0)
+        self._learn_bias(g1, g2, key.altitude_m, level.altitude_m, height, t)
+        if moved := self.height_bias_m - bias:
+            # A new bias re-scales the whole way flown since the start: each keyframe's stretch
+            # moves by (b' − b)·(g₁ − g₂), over its last inliers (displacement is linear in b).
+            # A correction of the position, not a velocity.
+            key.position = key.position + moved * self._lever
+            corrected = step.position_ne + moved * (self._lever + self._stretch_lever)
+            step = dataclasses.replace(step, north_m=float(corrected[0]), east_m=float(corrected[1]))
+        self._last_ok = step
         if inliers < self.params.rekey_fraction * key.corners.shape[0]:
             return self._keyed(gray, level, step)
         self._last = step
@@ -164,6 +200,19 @@ class VisualOdometry:
             v = (position - last.position_ne) / (t - last.t)
             velocity = (float(v[0]), float(v[1]))
         return OdometryStep(t, float(position[0]), float(position[1]), velocity, float(sigma), tracked, inliers, ok, reason, self.height_bias_m)
+
+    def _jump(self, step: OdometryStep) -> str:
+        """Why `step`'s velocity cannot be the vehicle's, or "": it differs from the last ok
+        step's by more than `max_accel_m_s2` allows in the time between, noise aside."""
+        ok, last = self._last_ok, self._last
+        if ok is None or last is None or step.t <= last.t:
+            return ""  # no velocity known yet since the start
+        p = self.params
+        change = float(np.hypot(step.velocity_ne_m_s[0] - ok.velocity_ne_m_s[0], step.velocity_ne_m_s[1] - ok.velocity_ne_m_s[1]))
+        noise = 3.0 * (step.sigma_m + ok.sigma_m) / (step.t - last.t)
+        if change <= p.max_accel_m_s2 * (step.t - ok.t) + p.velocity_margin_m_s + noise:
+            return ""
+        return f"a velocity change of {change:.1f} m/s in {step.t - ok.t:.2f} s"
 
     def _learn_bias(self, g1: np.ndarray, g2: np.ndarray, h1: float, h2: float, height: float, t: float) -> None:
         """One least-squares measurement of the height bias from a step's inliers,
@@ -216,10 +265,10 @@ class VisualOdometry:
     def _keyed(self, gray: np.ndarray, level: Pose, step: OdometryStep) -> OdometryStep:
         """Take this frame as the keyframe, at the step's position; returns the step."""
         p = self.params
-        corners = cv2.goodFeaturesToTrack(gray, p.max_corners, p.corner_quality, p.min_corner_distance_px)
-        corners = np.zeros((0, 2), np.float32) if corners is None else corners.reshape(-1, 2)
+        corners = _corners(gray, p)
         unit = ground_offsets(self.camera, _at_height(level, 1.0), corners)
         keep = np.isfinite(unit).all(axis=1)
+        self._lever, self._stretch_lever = self._lever + self._stretch_lever, np.zeros(2)
         self._key = _Keyframe(gray, corners[keep], unit[keep], level.altitude_m, step.position_ne)
         self._last = step
         return step
@@ -241,6 +290,22 @@ class VisualOdometry:
         return forward[found], found
 
 
+def _corners(gray: np.ndarray, p: OdometryParams) -> np.ndarray:
+    """Shi-Tomasi corners, (n, 2) pixels, found cell by cell of `p.corner_grid`, each cell's
+    quality relative to its own strongest."""
+    rows, cols = p.corner_grid
+    h, w = gray.shape
+    per_cell = max(p.max_corners // (rows * cols), 1)
+    found = []
+    for r in range(rows):
+        for c in range(cols):
+            y0, x0 = r * h // rows, c * w // cols
+            cell = cv2.goodFeaturesToTrack(gray[y0:(r + 1) * h // rows, x0:(c + 1) * w // cols], per_cell, p.corner_quality, p.min_corner_distance_px)
+            if cell is not None:
+                found.append(cell.reshape(-1, 2) + np.array([x0, y0], np.float32))
+    return np.concatenate(found) if found else np.zeros((0, 2), np.float32)
+
+
 def ground_offsets(camera: CameraModel, pose: Pose, px: np.ndarray) -> np.ndarray:
     """off(x): where each pixel's ray meets the ground, from the point straight below the
     vehicle, (north, east) in metres; NaN at or above the horizon. Only the attitude and the
@@ -253,14 +318,21 @@ def _at_height(level: Pose, height_m: float) -> Pose:
     return Pose(0.0, 0.0, -height_m, level.roll_rad, level.pitch_rad, level.yaw_rad)
 
 
-def _robust_mean(samples: np.ndarray, gsd_m: float) -> tuple[np.ndarray, float, np.ndarray]:
-    """The mean of the samples near their median, its 1σ (spread over √n), and which they are."""
+def _robust_mean(samples: np.ndarray, gsd_m: float, expected: np.ndarray | None = None, reach_m: float = 0.0, enough: int = 1) -> tuple[np.ndarray, float, np.ndarray]:
+    """The mean of the samples near their median, its 1σ (spread over √n), and which they are.
+    With an `expected` value, median and spread are of the samples within `reach_m` of it
+    where there are `enough` of them (else of all), so that a crowd elsewhere neither moves the
+    median nor widens what counts as near it."""
     if samples.shape[0] == 0:
         return np.zeros(2), np.inf, np.zeros(0, bool)
-    median = np.median(samples, axis=0)
-    distance = np.linalg.norm(samples - median, axis=1)
-    mad = 1.4826 * float(np.median(distance))
-    chosen = distance <= max(3.0 * mad, 2.0 * gsd_m)
+    pool = samples
+    if expected is not None:
+        close = np.linalg.norm(samples - expected, axis=1) <= max(reach_m, 2.0 * gsd_m)
+        if close.sum() >= enough:
+            pool = samples[close]
+    median = np.median(pool, axis=0)
+    mad = 1.4826 * float(np.median(np.linalg.norm(pool - median, axis=1)))
+    chosen = np.linalg.norm(samples - median, axis=1) <= max(3.0 * mad, 2.0 * gsd_m)
     near = samples[chosen]
     if near.shape[0] < 2:
         return median, np.inf, chosen
