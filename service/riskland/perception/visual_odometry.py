@@ -195,6 +195,8 @@ class VisualOdometry:
     # -- parts --------------------------------------------------------------------------------
     def _step(self, t: float, position: np.ndarray, sigma: float, tracked: int, inliers: int, ok: bool, reason: str) -> OdometryStep:
         last = self._last
+        if last is not None and not last.ok and self._last_ok is not None:
+            last = self._last_ok  # a coast's position is a guess: the velocity is from measured ones
         velocity = (0.0, 0.0)
         if last is not None and t > last.t:
             v = (position - last.position_ne) / (t - last.t)
@@ -204,12 +206,13 @@ class VisualOdometry:
     def _jump(self, step: OdometryStep) -> str:
         """Why `step`'s velocity cannot be the vehicle's, or "": it differs from the last ok
         step's by more than `max_accel_m_s2` allows in the time between, noise aside."""
-        ok, last = self._last_ok, self._last
-        if ok is None or last is None or step.t <= last.t:
+        ok = self._last_ok
+        if ok is None or step.t <= ok.t:
             return ""  # no velocity known yet since the start
         p = self.params
         change = float(np.hypot(step.velocity_ne_m_s[0] - ok.velocity_ne_m_s[0], step.velocity_ne_m_s[1] - ok.velocity_ne_m_s[1]))
-        noise = 3.0 * (step.sigma_m + ok.sigma_m) / (step.t - last.t)
+        last_t = self._last.t if self._last is not None and self._last.ok else ok.t
+        noise = 3.0 * (step.sigma_m + ok.sigma_m) / (step.t - last_t)
         if change <= p.max_accel_m_s2 * (step.t - ok.t) + p.velocity_margin_m_s + noise:
             return ""
         return f"a velocity change of {change:.1f} m/s in {step.t - ok.t:.2f} s"
