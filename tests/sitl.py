@@ -678,8 +678,8 @@ def fly_gps_cut_without_vision(flight: Flight, tmp: Path) -> dict:
 OWN_MODES = {"OFFBOARD", "GUIDED", "GUIDED_NOGPS"}
 FOREIGN_MODE_LIMIT_S = 2.0  # above 3 m, at most this long in a mode not riskland's
 # Where riskland believes it touched down, from where it did: the target, 1.5 m, where it is met
-# (ArduCopter SITL 0.08-0.34 m, the test vehicle 0.2 m). PX4 SIH's attitude without GPS lags the
-# truth by degrees: 0.32-1.85 m in 8 flights, and 5.1 m in one whose lander swung ±18° for 3 s
+# (ArduCopter SITL 0.08-0.40 m, the test vehicle 0.2 m). PX4 SIH's attitude without GPS lags the
+# truth by degrees: 0.32-1.85 m in 9 flights, and 5.1 m in one whose lander swung ±18° for 3 s
 # after the cut (docs/gps-denied.md).
 VISION_TOUCHDOWN_LIMIT_M = {Autopilot.ARDUPILOT: 1.5, Autopilot.PX4: 6.0}
 
