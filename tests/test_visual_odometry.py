@@ -89,16 +89,22 @@ def test_ground_without_texture_is_not_ok_and_says_why() -> None:
     assert all("corners" in s.reason and math.isinf(s.sigma_m) for s in later)
 
 
+def fly_north(metres_a_frame: float, altitude_m: float, frames: int = 10) -> tuple[VisualOdometry, SceneCamera, OdometryStep]:
+    """Level flight north over the synthetic block from the origin; the odometry, the camera and
+    the last step."""
+    camera = SceneCamera(generate_scene(3, SyntheticSpec(pedestrians=0, moving_cars=0, bikes=0)), CAMERA)
+    odometry = VisualOdometry(CAMERA)
+    odometry.reset(0.0, 0.0)
+    for i in range(frames):
+        pose = Pose.at(metres_a_frame * i, 0.0, altitude_m)
+        step = odometry.update(camera.render(pose, i / FPS).image, i / FPS, pose)
+    return odometry, camera, step
+
+
 def test_through_frames_it_cannot_read_the_position_coasts_on_a_fading_velocity() -> None:
     """A guess for a caller that must go on, which neither stops dead nor walks off on a stale
     velocity (over a held spot, that walk would drag the vehicle after it)."""
-    scene = generate_scene(3, SyntheticSpec(pedestrians=0, moving_cars=0, bikes=0))
-    camera = SceneCamera(scene, CAMERA)
-    odometry = VisualOdometry(CAMERA)
-    odometry.reset(0.0, 0.0)
-    for i in range(10):
-        pose = Pose.at(0.2 * i, 0.0, 30.0)
-        step = odometry.update(camera.render(pose, i / FPS).image, i / FPS, pose)
+    odometry, _, step = fly_north(0.2, 30.0)
     assert step.ok and abs(step.velocity_ne_m_s[0] - 3.0) < 0.2
     dark = np.zeros((CAMERA.height_px, CAMERA.width_px, 3), np.uint8)
     coasted = [odometry.update(dark, (10 + k) / FPS, Pose.at(2.0, 0.0, 30.0)) for k in range(int(3 * FPS))]
@@ -256,13 +262,7 @@ def test_what_walks_through_the_view_does_not_carry_the_odometry_along() -> None
 def test_a_step_that_no_multirotor_could_fly_is_not_ok() -> None:
     """The whole view jumps 1.5 m between two frames 1/15 s apart (a frame from elsewhere, a
     stale timestamp): 22 m/s of velocity change is no vehicle's, and the track coasts on."""
-    scene = generate_scene(3, SyntheticSpec(pedestrians=0, moving_cars=0, bikes=0))
-    camera = SceneCamera(scene, CAMERA)
-    odometry = VisualOdometry(CAMERA)
-    odometry.reset(0.0, 0.0)
-    for i in range(10):
-        pose = Pose.at(0.1 * i, 0.0, 15.0)
-        step = odometry.update(camera.render(pose, i / FPS).image, i / FPS, pose)
+    odometry, camera, step = fly_north(0.1, 15.0)
     assert step.ok
     elsewhere = Pose.at(1.0 + 1.5, 0.0, 15.0)
     jumped = odometry.update(camera.render(elsewhere, 10 / FPS).image, 10 / FPS, Pose.at(1.0, 0.0, 15.0))

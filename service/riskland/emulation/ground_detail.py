@@ -28,7 +28,7 @@ import math
 import cv2
 import numpy as np
 
-from riskland.geometry import CameraModel, GroundGrid, Pose
+from riskland.geometry import CameraModel, GroundGrid, Pose, render_from_ground
 
 # Per octave: real paving's. Over the Semantic Drone Dataset's paved areas (34 frames, each at
 # its own scale, datasets/semantic_drone_scales.csv), the brightness's octaves from 1 to 16 cm
@@ -51,8 +51,8 @@ class GroundDetail:
         meets the scene, in the scene image's (col, row), for a view over relief; without it
         the ground is the plane z = 0."""
         level = math.log2(max(camera.gsd_m(pose.altitude_m), 1e-6) / self.finest_m)
-        if level >= self.octaves or (ground_cells is None and not np.isfinite(camera.footprint(pose)).all()):
-            return None  # as coarse as the scene, or a view up to the horizon (no homography)
+        if level >= self.octaves:
+            return None
         low = max(int(math.floor(level)), 0)
         blend = min(max(level - low, 0.0), 1.0)
         out = self._warped(low, camera, pose, ground_cells)
@@ -64,11 +64,9 @@ class GroundDetail:
 
     def _warped(self, level: int, camera: CameraModel, pose: Pose, ground_cells: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
         tile = self.levels[level]
-        if ground_cells is None:
+        if ground_cells is None:  # (a view up to the horizon reads 0: no detail)
             grid = GroundGrid(self.grid.north0_m, self.grid.east0_m, self.finest_m * (1 << level))
-            dst_to_src = grid.cell_from_ground() @ np.linalg.inv(camera.ground_to_image_homography(pose))
-            return cv2.warpPerspective(tile, dst_to_src, (camera.width_px, camera.height_px), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                       borderMode=cv2.BORDER_WRAP)
+            return render_from_ground(tile, grid, camera, pose, interpolation=cv2.INTER_LINEAR, border_mode=cv2.BORDER_WRAP)
         scale = float(1 << (self.octaves - level))  # scene cells to this level's texels
         cols, rows = ground_cells
         return cv2.remap(tile, (cols + 0.5) * scale - 0.5, (rows + 0.5) * scale - 0.5, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)

@@ -211,8 +211,7 @@ class VisualOdometry:
             return ""  # no velocity known yet since the start
         p = self.params
         change = float(np.hypot(step.velocity_ne_m_s[0] - ok.velocity_ne_m_s[0], step.velocity_ne_m_s[1] - ok.velocity_ne_m_s[1]))
-        last_t = self._last.t if self._last is not None and self._last.ok else ok.t
-        noise = 3.0 * (step.sigma_m + ok.sigma_m) / (step.t - last_t)
+        noise = 3.0 * (step.sigma_m + ok.sigma_m) / (step.t - ok.t)
         if change <= p.max_accel_m_s2 * (step.t - ok.t) + p.velocity_margin_m_s + noise:
             return ""
         return f"a velocity change of {change:.1f} m/s in {step.t - ok.t:.2f} s"
