@@ -21,7 +21,7 @@ from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.synthetic import SyntheticSpec, generate_scene
 from riskland.geometry import CameraModel, Pose
 from riskland.perception.classes import Cls
-from riskland.perception.visual_odometry import OdometryStep, VisualOdometry, ground_offsets
+from riskland.perception.visual_odometry import OdometryParams, OdometryStep, VisualOdometry, ground_offsets
 
 CAMERA = CameraModel()
 FPS = 15.0
@@ -268,3 +268,34 @@ def test_a_step_that_no_multirotor_could_fly_is_not_ok() -> None:
     jumped = odometry.update(camera.render(elsewhere, 10 / FPS).image, 10 / FPS, Pose.at(1.0, 0.0, 15.0))
     assert not jumped.ok and "velocity change" in jumped.reason, jumped
     assert jumped.north_m == pytest.approx(step.north_m + step.velocity_ne_m_s[0] * odometry.params.coast_tau_s * (1 - math.exp(-1 / (FPS * odometry.params.coast_tau_s))), abs=1e-6)
+
+
+def fly_over_a_roof(params: OdometryParams) -> float:
+    """North at 4 m/s, 20 m over a 7 m roof 16 m wide that fills 70% of the view, with the
+    ground showing either side; how far the odometry ends from the truth, as a share of the
+    12 m flown."""
+    n, mpp = 1200, 0.05
+    rng = np.random.default_rng(3)
+    stains = cv2.GaussianBlur(rng.normal(0.0, 1.0, (n, n)).astype(np.float32), (0, 0), 3.0)
+    grey = np.clip(128 + 20 * stains / stains.std(), 0, 255).astype(np.uint8)
+    east = (np.arange(n) - n / 2) * mpp
+    heights = np.broadcast_to(np.where(np.abs(east) < 8.0, 7.0, 0.0).astype(np.float32), (n, n)).copy()
+    scene = Scene("roof", cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR), mpp, np.full((n, n), int(Cls.PAVED), np.uint8), heights_m=heights)
+    camera, odometry = SceneCamera(scene, CAMERA), VisualOdometry(CAMERA, params)
+    start = np.array([-6.0, 0.0])
+    odometry.reset(*start)
+    for i in range(int(3 * FPS) + 1):
+        t = i / FPS
+        ne = start + np.array([4.0, 0.0]) * t
+        pose = Pose(float(ne[0]), float(ne[1]), -20.0, 0.02 * math.sin(t), 0.03, 0.0)
+        step = odometry.update(camera.render(pose, t).image, t, pose)
+    assert step.ok, step
+    return float(np.hypot(*(step.position_ne - ne))) / 12.0
+
+
+def test_over_ground_that_is_mostly_roof_it_follows_the_ground_under_it() -> None:
+    """A roof holding most of the corners takes their median along, and measures the way flown
+    20/13 too long; the ground is the lowest layer, and the odometry is the ground's. (Over
+    quad_video0's roofs from 20 m, the median's track ended 4.3 m off by the touchdown.)"""
+    assert fly_over_a_roof(OdometryParams()) <= DRIFT_BOUND
+    assert fly_over_a_roof(OdometryParams(layer_min_depth_m=math.inf)) > 0.2  # the median alone follows the roof

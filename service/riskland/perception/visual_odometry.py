@@ -14,8 +14,11 @@ displacement wrong by h/altitude of its own image motion, and one on a person or
 that thing's own motion. So the estimate is the median of the corners near where the last
 velocity puts the ground (within what 10 m/s² allows since the last frame; all of them where
 too few are), then the mean of the corners near that median (3 MADs, at least 2 ground
-pixels), and its 1σ is their spread over √n. A step whose velocity changed faster than a
-multirotor can is not ok. Corners are found (Shi-Tomasi) cell by cell in a keyframe, so that
+pixels), and its 1σ is their spread over √n. Where a roof holds most of the corners, that
+median is the roof's; but a corner z up measures the displacement off by z·(g₁ − g₂), along a
+lever each corner knows, so the corners that lie on their levers below what the median
+followed are the ground seen round the roof, and the estimate is theirs: the ground is the
+lowest layer in view. A step whose velocity changed faster than a multirotor can is not ok. Corners are found (Shi-Tomasi) cell by cell in a keyframe, so that
 one high-contrast thing in view cannot take them all, and followed by pyramidal Lucas-Kanade
 from the keyframe itself, started from where the predicted motion puts them and checked by a
 track back; a new keyframe is taken once fewer than half of its corners still hold. Tracking
@@ -82,6 +85,14 @@ class OdometryParams:
     # and its height passes for a bias (over the 2.5D campus scenes, 5 m learnt at 20 m).
     bias_below_m: float = 12.0
     bias_max_m: float = 3.0  # no barometer is off by more; beyond it the view is not the ground
+    # The ground is the lowest layer in view. Where a roof holds most of the corners the median
+    # follows it, and measures the displacement h/(h − z) too long (1.5× over quad_video0's roofs
+    # from 20 m: 4.3 m off by the touchdown). Corners that the plane-plus-parallax model puts
+    # at least this far below what the median followed, `min_inliers` of them agreeing, are the
+    # ground under it, if within this share of the altitude (deeper, it is something that moves).
+    layer_min_depth_m: float = 1.0
+    layer_max_depth_share: float = 0.8
+    track_noise_px: float = 0.3  # a tracked corner's 1σ, for when a depth is told from none
 
 
 @dataclass(frozen=True)
@@ -162,7 +173,11 @@ class VisualOdometry:
         # much of it there is (a person filling half the view 2 m up took the median along).
         dt = t - last.t
         reach = 0.5 * self.params.max_accel_m_s2 * dt * dt + self.params.velocity_margin_m_s * dt
-        estimate, sigma, near = _robust_mean(displacement[inside], self.camera.gsd_m(height), predicted - key.position, reach, self.params.min_inliers)
+        gsd = self.camera.gsd_m(height)
+        estimate, sigma, near = _robust_mean(displacement[inside], gsd, predicted - key.position, reach, self.params.min_inliers)
+        median_near = near
+        estimate, sigma, near, consistent = _lowest_layer(displacement[inside], (g1 - g2)[inside], estimate, sigma, near, gsd, height, self.params)
+        lowered = near is not median_near
         inliers = int(near.sum())
         reason = ""
         if inliers < self.params.min_inliers:
@@ -172,7 +187,9 @@ class VisualOdometry:
         if reason:
             return self._keyed(gray, level, self._coast(t, int(found.sum()), inliers, reason))
         step = self._step(t, key.position + estimate, sigma, int(found.sum()), inliers, True, "")
-        if jump := self._jump(step):
+        # Leaving a roof for the ground under it changes the velocity by the roof's share of the
+        # altitude at once, as the gate must not allow for what walks through the view.
+        if not lowered and (jump := self._jump(step)):
             # The key stays: once what moves has left the view, its ground is found again.
             self._last = self._coast(t, step.tracked, inliers, jump)
             return self._last
@@ -187,7 +204,10 @@ class VisualOdometry:
             corrected = step.position_ne + moved * (self._lever + self._stretch_lever)
             step = dataclasses.replace(step, north_m=float(corrected[0]), east_m=float(corrected[1]))
         self._last_ok = step
-        if inliers < self.params.rekey_fraction * key.corners.shape[0]:
+        # Corners on a roof still fit the plane-plus-parallax model: they are followed, not lost,
+        # and a key over ground that is mostly roofs would otherwise be taken at every frame.
+        # But the ground's own corners must not run out before the key is renewed.
+        if consistent < self.params.rekey_fraction * key.corners.shape[0] or inliers < 2 * self.params.min_inliers:
             return self._keyed(gray, level, step)
         self._last = step
         return step
@@ -318,6 +338,40 @@ def ground_offsets(camera: CameraModel, pose: Pose, px: np.ndarray) -> np.ndarra
 
 def _at_height(level: Pose, height_m: float) -> Pose:
     return Pose(0.0, 0.0, -height_m, level.roll_rad, level.pitch_rad, level.yaw_rad)
+
+
+def _lowest_layer(samples: np.ndarray, lever: np.ndarray, estimate: np.ndarray, sigma: float, near: np.ndarray, gsd_m: float, height_m: float,
+                  p: OdometryParams) -> tuple[np.ndarray, float, np.ndarray, int]:
+    """The displacement measured by the lowest layer of corners in view, its 1σ and which
+    corners they are, and how many corners fit it as ground or as standing above it.
+
+    A corner z above the ground measures m = d + z·(g₁ − g₂) (`lever`): along its lever, and
+    nowhere else, whatever its height. So from the `estimate` the median gave, each corner's
+    depth below what the median followed is −(m − estimate)·lever/|lever|²; where at least
+    `min_inliers` of them lie deeper than their noise and `layer_min_depth_m`, on their levers,
+    and agree, they are the ground seen round a roof, and the estimate is theirs (twice: a
+    roof, a lower roof, the ground)."""
+    reach2 = np.sum(lever * lever, axis=1)
+    far = reach2 > 0.0
+    for _ in range(2):
+        offset = samples - estimate
+        depth = -np.sum(offset * lever, axis=1) / np.where(far, reach2, 1.0)
+        off_lever = np.linalg.norm(offset + depth[:, None] * lever, axis=1)
+        fits = far & (off_lever <= 2.0 * gsd_m)
+        noise = p.track_noise_px * gsd_m / np.sqrt(np.where(far, reach2, 1.0))
+        below = fits & (depth > np.maximum(3.0 * noise, p.layer_min_depth_m)) & (depth < p.layer_max_depth_share * height_m)
+        if below.sum() < p.min_inliers:
+            break
+        lower, lower_sigma, chosen = _robust_mean(samples[below], gsd_m)
+        if chosen.sum() < p.min_inliers or lower_sigma > p.max_sigma_m:
+            break
+        estimate, sigma = lower, lower_sigma
+        near = np.zeros_like(near)
+        near[np.flatnonzero(below)[chosen]] = True
+    offset = samples - estimate
+    depth = -np.sum(offset * lever, axis=1) / np.where(far, reach2, 1.0)
+    consistent = near | (far & (np.linalg.norm(offset + depth[:, None] * lever, axis=1) <= 2.0 * gsd_m))
+    return estimate, sigma, near, int(consistent.sum())
 
 
 def _robust_mean(samples: np.ndarray, gsd_m: float, expected: np.ndarray | None = None, reach_m: float = 0.0, enough: int = 1) -> tuple[np.ndarray, float, np.ndarray]:
