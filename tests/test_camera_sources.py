@@ -114,3 +114,38 @@ def test_the_scene_source_renders_the_scene_at_its_own_time_and_stamps_the_daemo
     assert early.t == 1000.5 and early.pose == over
     assert (early.labels == Cls.PERSON).any() and not (late.labels == Cls.PERSON).any()
     assert src.to_scene(100.0, -50.0) == (0.0, 0.0) and src.covers(100.0, -50.0) and not src.covers(0.0, 0.0)
+
+
+def test_over_sitl_a_frame_is_taken_when_the_truth_was_and_paired_with_the_estimate_of_that_moment() -> None:
+    """At "now" the simulator's truth and the autopilot's estimate each stand at their own
+    newest sample, stale by different amounts; in a turn that is a degree between the attitude
+    a frame is seen from and the one it is paired with. So the frame is taken at the truth's
+    newest sample, once, and paired with the estimate interpolated to it."""
+    from riskland.camera.scene_source import SceneSource
+    from riskland.emulation.synthetic import generate_scene
+    from riskland.geometry import CameraModel
+
+    class Truth:
+        newest = 1000.40
+
+        def newest_t(self) -> float:
+            return self.newest
+
+        def pose_at(self, t: float, fresh_s: float = 0.5) -> Pose | None:
+            return Pose.at(0.0, 0.0, 30.0) if t - self.newest <= fresh_s else None
+
+    asked = []
+
+    def estimate_at(t: float) -> Pose:
+        asked.append(t)
+        return Pose(0.0, 0.0, -30.0, 0.01 * (t - 1000.0), 0.0, 0.0)  # rolling
+
+    truth = Truth()
+    src = SceneSource(generate_scene(0), CameraModel(), origin_ne_m=(0.0, 0.0), t0=1000.0, truth=truth)
+    view = src.grab(1000.43, estimate_at)
+    assert view.t == 1000.40 and asked == [1000.40] and view.pose == estimate_at(1000.40)
+    assert src.grab(1000.46, estimate_at) is None  # no new truth: no new frame
+    truth.newest = 1000.45
+    assert src.grab(1000.47, estimate_at).t == 1000.45
+    truth.newest = 999.0  # the simulator gone quiet: the frame is now's, at the estimate
+    assert src.grab(1000.60, estimate_at).t == 1000.60

@@ -31,11 +31,15 @@ from riskland.geometry import CameraModel, Pose
 
 log = logging.getLogger("riskland")
 
+TRUTH_FRESH_S = 0.5  # a true pose older than this is not the vehicle's now
+
 
 class TruePoses(Protocol):
     """Where the simulator says the vehicle is (`vehicle/simulator_truth.py`)."""
 
     def pose_at(self, t: float, fresh_s: float = 0.5) -> Pose | None: ...
+
+    def newest_t(self) -> float | None: ...
 
 
 def open_scene(config: CameraConfig) -> Scene:
@@ -50,6 +54,7 @@ class SceneSource:
         self.origin = np.asarray(origin_ne_m, float)
         self.t0 = t0  # the daemon's time at the scene's t = 0
         self.simulator = truth  # where the simulator says the vehicle is; None renders at the estimate
+        self._last_t = -math.inf
         self._warned = False
 
     def to_scene(self, north_m: float, east_m: float) -> tuple[float, float]:
@@ -59,18 +64,30 @@ class SceneSource:
     def grab(self, now: float, pose_at: Callable[[float], Pose | None]) -> CameraView | None:
         """The frame captured now, rendered at the true pose of now where the simulator gives
         it, else the reported one; its `pose` is the reported one, and its `t` the daemon's
-        time, like a real camera's frame."""
-        pose = pose_at(now)
+        time, like a real camera's frame.
+
+        With the simulator's truth the frame is taken at its newest sample's time (at most
+        `TRUTH_FRESH_S` ago), and paired with the estimate of that moment: at "now" each stream
+        stands at its own newest sample, 10–30 ms stale and not alike, and at the 20°/s of a
+        landing's turns that is 0.5–1° between the attitude the frame is seen from and the one
+        it is paired with, which a real camera's timestamped frame does not have (at 35 m,
+        0.3–0.6 m on the ground, frame by frame). None while that sample has had its frame."""
+        t = now
+        if self.simulator is not None and (newest := self.simulator.newest_t()) is not None and 0.0 <= now - newest <= TRUTH_FRESH_S:
+            if newest <= self._last_t:
+                return None
+            t = self._last_t = newest
+        pose = pose_at(t)
         if pose is None:
             return None
-        seen_from = self._true_pose(now) or pose
+        seen_from = self._true_pose(t) or pose
         north, east = self.to_scene(seen_from.north_m, seen_from.east_m)
-        return replace(self.camera.render(replace(seen_from, north_m=north, east_m=east), now - self.t0), pose=pose, t=now)
+        return replace(self.camera.render(replace(seen_from, north_m=north, east_m=east), t - self.t0), pose=pose, t=t)
 
     def _true_pose(self, t: float) -> Pose | None:
         if self.simulator is None:
             return None
-        pose = self.simulator.pose_at(t)
+        pose = self.simulator.pose_at(t, TRUTH_FRESH_S)
         if pose is None and not self._warned:
             log.warning("camera.render_at = 'simulator', but the simulator sends no truth (HIL_STATE_QUATERNION, SIMSTATE): "
                         "rendering at the autopilot's estimate until it does")

@@ -84,6 +84,10 @@ class SimulatorTruth:
     def history(self) -> PoseHistory:
         return PoseHistory(tuple(self._position), tuple(self._attitude), self._home[5] if self._home else 0.0)
 
+    def newest_t(self) -> float | None:
+        """When the newest true pose was received; None before any."""
+        return self._position[-1].t if self._position else None
+
     def pose_at(self, t: float, fresh_s: float = 0.5) -> Pose | None:
         """The true pose at `t`; None before it is known, or once the simulator has said
         nothing for `fresh_s`."""
