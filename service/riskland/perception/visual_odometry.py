@@ -93,6 +93,10 @@ class OdometryParams:
     layer_min_depth_m: float = 1.0
     layer_max_depth_share: float = 0.8
     track_noise_px: float = 0.3  # a tracked corner's 1σ, for when a depth is told from none
+    # A step's velocity is the slope of the ok positions over this long: the difference of two
+    # frames 1/15 s apart turns 3 cm of jitter into 0.6 m/s, and the lander's derivative term
+    # flies on it. The velocity gate judges the raw difference against it.
+    velocity_window_s: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -141,6 +145,7 @@ class VisualOdometry:
         self._last: OdometryStep | None = None
         self._origin = np.array([north_m, east_m], float)
         self._last_ok: OdometryStep | None = None  # the newest ok step with a velocity, since the start
+        self._recent: deque[tuple[float, np.ndarray]] = deque()  # the ok steps' (t, position) within the velocity window
         # d(position)/d(bias): the finished keyframes' stretches' sum, and the current one's.
         self._lever, self._stretch_lever = np.zeros(2), np.zeros(2)
 
@@ -189,7 +194,7 @@ class VisualOdometry:
         step = self._step(t, key.position + estimate, sigma, int(found.sum()), inliers, True, "")
         # Leaving a roof for the ground under it changes the velocity by the roof's share of the
         # altitude at once, as the gate must not allow for what walks through the view.
-        if not lowered and (jump := self._jump(step)):
+        if not lowered and (jump := self._jump(step, self.params.track_noise_px * gsd)):
             # The key stays: once what moves has left the view, its ground is found again.
             self._last = self._coast(t, step.tracked, inliers, jump)
             return self._last
@@ -203,7 +208,9 @@ class VisualOdometry:
             key.position = key.position + moved * self._lever
             corrected = step.position_ne + moved * (self._lever + self._stretch_lever)
             step = dataclasses.replace(step, north_m=float(corrected[0]), east_m=float(corrected[1]))
+            self._recent.clear()  # the positions before it are on the old scale
         self._last_ok = step
+        self._recent.append((t, step.position_ne))
         # Corners on a roof still fit the plane-plus-parallax model: they are followed, not lost,
         # and a key over ground that is mostly roofs would otherwise be taken at every frame.
         # But the ground's own corners must not run out before the key is renewed.
@@ -218,20 +225,31 @@ class VisualOdometry:
         if last is not None and not last.ok and self._last_ok is not None:
             last = self._last_ok  # a coast's position is a guess: the velocity is from measured ones
         velocity = (0.0, 0.0)
-        if last is not None and t > last.t:
+        recent = self._recent
+        while recent and recent[0][0] < t - self.params.velocity_window_s:
+            recent.popleft()
+        if ok and len(recent) >= 2:
+            times = np.array([r[0] for r in recent] + [t])
+            positions = np.array([r[1] for r in recent] + [position])
+            v = np.polyfit(times - t, positions, 1)[0]
+            velocity = (float(v[0]), float(v[1]))
+        elif last is not None and t > last.t:
             v = (position - last.position_ne) / (t - last.t)
             velocity = (float(v[0]), float(v[1]))
         return OdometryStep(t, float(position[0]), float(position[1]), velocity, float(sigma), tracked, inliers, ok, reason, self.height_bias_m)
 
-    def _jump(self, step: OdometryStep) -> str:
-        """Why `step`'s velocity cannot be the vehicle's, or "": it differs from the last ok
-        step's by more than `max_accel_m_s2` allows in the time between, noise aside."""
+    def _jump(self, step: OdometryStep, floor_m: float) -> str:
+        """Why `step` cannot be the vehicle's, or "": the velocity it was reached at from the
+        last ok step differs from that step's by more than `max_accel_m_s2` allows in the time
+        between, noise aside."""
         ok = self._last_ok
         if ok is None or step.t <= ok.t:
             return ""  # no velocity known yet since the start
         p = self.params
-        change = float(np.hypot(step.velocity_ne_m_s[0] - ok.velocity_ne_m_s[0], step.velocity_ne_m_s[1] - ok.velocity_ne_m_s[1]))
-        noise = 3.0 * (step.sigma_m + ok.sigma_m) / (step.t - ok.t)
+        change = float(np.linalg.norm((step.position_ne - ok.position_ne) / (step.t - ok.t) - np.array(ok.velocity_ne_m_s)))
+        # No step is known better than a share of a pixel, however many corners agree: what
+        # they share (the attitude, the frame's time) errs for all of them at once.
+        noise = 3.0 * (step.sigma_m + ok.sigma_m + 2.0 * floor_m) / (step.t - ok.t)
         if change <= p.max_accel_m_s2 * (step.t - ok.t) + p.velocity_margin_m_s + noise:
             return ""
         return f"a velocity change of {change:.1f} m/s in {step.t - ok.t:.2f} s"
