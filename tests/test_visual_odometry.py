@@ -270,16 +270,17 @@ def test_a_step_that_no_multirotor_could_fly_is_not_ok() -> None:
     assert jumped.north_m == pytest.approx(step.north_m + step.velocity_ne_m_s[0] * odometry.params.coast_tau_s * (1 - math.exp(-1 / (FPS * odometry.params.coast_tau_s))), abs=1e-6)
 
 
-def fly_over_a_roof(params: OdometryParams) -> float:
-    """North at 4 m/s, 20 m over a 7 m roof 16 m wide that fills 70% of the view, with the
-    ground showing either side; how far the odometry ends from the truth, as a share of the
+def fly_over_a_roof(params: OdometryParams, roof_m: float = 7.0) -> float:
+    """North at 4 m/s, 20 m over a roof `roof_m` up that fills 70% of the view's width, with
+    the ground showing either side; how far the odometry ends from the truth, as a share of the
     12 m flown."""
     n, mpp = 1200, 0.05
     rng = np.random.default_rng(3)
     stains = cv2.GaussianBlur(rng.normal(0.0, 1.0, (n, n)).astype(np.float32), (0, 0), 3.0)
     grey = np.clip(128 + 20 * stains / stains.std(), 0, 255).astype(np.uint8)
     east = (np.arange(n) - n / 2) * mpp
-    heights = np.broadcast_to(np.where(np.abs(east) < 8.0, 7.0, 0.0).astype(np.float32), (n, n)).copy()
+    half_width = 0.35 * 2.0 * (20.0 - roof_m) * math.tan(math.radians(CAMERA.hfov_deg / 2))
+    heights = np.broadcast_to(np.where(np.abs(east) < half_width, roof_m, 0.0).astype(np.float32), (n, n)).copy()
     scene = Scene("roof", cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR), mpp, np.full((n, n), int(Cls.PAVED), np.uint8), heights_m=heights)
     camera, odometry = SceneCamera(scene, CAMERA), VisualOdometry(CAMERA, params)
     start = np.array([-6.0, 0.0])
@@ -293,9 +294,12 @@ def fly_over_a_roof(params: OdometryParams) -> float:
     return float(np.hypot(*(step.position_ne - ne))) / 12.0
 
 
-def test_over_ground_that_is_mostly_roof_it_follows_the_ground_under_it() -> None:
+@pytest.mark.parametrize("roof_m", [7.0, 11.0])
+def test_over_ground_that_is_mostly_roof_it_follows_the_ground_under_it(roof_m: float) -> None:
     """A roof holding most of the corners takes their median along, and measures the way flown
-    20/13 too long; the ground is the lowest layer, and the odometry is the ground's. (Over
-    quad_video0's roofs from 20 m, the median's track ended 4.3 m off by the touchdown.)"""
-    assert fly_over_a_roof(OdometryParams()) <= DRIFT_BOUND
-    assert fly_over_a_roof(OdometryParams(layer_min_depth_m=math.inf)) > 0.2  # the median alone follows the roof
+    20/(20 − roof) too long; the ground is the lowest layer, and the odometry is the ground's.
+    (Over quad_video0's 7 m roofs from 20 m, the median's track ended 4.3 m off by the
+    touchdown; over hyang_video8's 11 m ones, where the ground lies 24 m below the roof in the
+    roof's own scale, 3.6 m.)"""
+    assert fly_over_a_roof(OdometryParams(), roof_m) <= DRIFT_BOUND
+    assert fly_over_a_roof(OdometryParams(layer_min_depth_m=math.inf), roof_m) > 0.2  # the median alone follows the roof

@@ -365,10 +365,11 @@ def _lowest_layer(samples: np.ndarray, lever: np.ndarray, estimate: np.ndarray, 
 
     A corner z above the ground measures m = d + z·(g₁ − g₂) (`lever`): along its lever, and
     nowhere else, whatever its height. So from the `estimate` the median gave, each corner's
-    depth below what the median followed is −(m − estimate)·lever/|lever|²; where at least
-    `min_inliers` of them lie deeper than their noise and `layer_min_depth_m`, on their levers,
-    and agree, they are the ground seen round a roof, and the estimate is theirs (twice: a
-    roof, a lower roof, the ground)."""
+    depth below what the median followed is D = −(m − estimate)·lever/|lever|², in that layer's
+    scale (the flat model takes it for the ground at h), which is D·h/(h + D) of ours; where at
+    least `min_inliers` of them lie deeper than their noise and `layer_min_depth_m`, on their
+    levers, and agree, they are the ground seen round a roof, and the estimate is theirs
+    (twice: a roof, a lower roof, the ground)."""
     reach2 = np.sum(lever * lever, axis=1)
     far = reach2 > 0.0
     for _ in range(2):
@@ -377,7 +378,10 @@ def _lowest_layer(samples: np.ndarray, lever: np.ndarray, estimate: np.ndarray, 
         off_lever = np.linalg.norm(offset + depth[:, None] * lever, axis=1)
         fits = far & (off_lever <= 2.0 * gsd_m)
         noise = p.track_noise_px * gsd_m / np.sqrt(np.where(far, reach2, 1.0))
-        below = fits & (depth > np.maximum(3.0 * noise, p.layer_min_depth_m)) & (depth < p.layer_max_depth_share * height_m)
+        # `depth` is in the scale of the layer followed, which the flat model takes for the
+        # ground at `height_m`: a ground corner under a roof z up lies z·h/(h − z) below it there.
+        drop = np.where(depth > 0.0, depth * height_m / (height_m + np.maximum(depth, 0.0)), 0.0)
+        below = fits & (depth > 3.0 * noise) & (drop > p.layer_min_depth_m) & (drop < p.layer_max_depth_share * height_m)
         if below.sum() < p.min_inliers:
             break
         lower, lower_sigma, chosen = _robust_mean(samples[below], gsd_m)
