@@ -454,13 +454,14 @@ def fly_nominal_landing(flight: Flight, tmp: Path) -> dict:
         takeover_s = mode_after(seen, t, {flight.profile.offboard}) - t
         assert ack_of(seen, TRIGGER, t) == 0, "the trigger was not acknowledged ACCEPTED"
         seen = flight.gcs.wait("touchdown and disarm", lambda s: not s.armed, 180)
+        t_disarm = time.monotonic()
         deadline = time.monotonic() + 10
         while not landings(log_dir) and time.monotonic() < deadline:
             time.sleep(0.2)
         heard = flight.gcs.wait("riskland's LANDED text", lambda s: any(" LANDED" in text for _, _, text in s.companion_texts), 5).companion_texts
     assert takeover_s < TAKEOVER_LIMIT_S, f"takeover took {takeover_s:.2f} s"
     texts = check_landing_texts(heard, t)
-    assert seen.altitude < 0.5, f"disarmed {seen.altitude:.1f} m above home"
+    assert_disarmed_on_the_ground(flight.gcs, seen, t_disarm)
     record = landings(log_dir)[-1]
     touchdown = (seen.north, seen.east)
     assert record["landed"] and record["final_state"] == "LANDED", record
@@ -580,6 +581,20 @@ def fly_pilot_override(flight: Flight, tmp: Path) -> None:
 RESUME_LIMIT_S = 3.0  # from the new process's start to its first setpoint
 
 
+def assert_disarmed_on_the_ground(gcs: GroundStation, disarmed: Seen, t_disarm: float) -> None:
+    """The vehicle disarmed on the ground, not in the air. Judged by the simulator's truth where
+    it streams one: its height when the disarm was seen, against where it rests 2 s later (the
+    truth's datum is the estimate's origin, which moves). PX4 SIH's own estimate still reads
+    1–1.5 m at touchdown and settles only after, so the estimate at the disarm is a race."""
+    if not disarmed.true_track:
+        assert disarmed.altitude < 0.5, f"disarmed {disarmed.altitude:.1f} m above home"
+        return
+    later = gcs.wait("the simulator's truth 2 s after the disarm", lambda s: bool(s.true_track) and s.true_track[-1][0] >= t_disarm + 2.0, 10)
+    at_disarm = min(later.true_track, key=lambda sample: abs(sample[0] - t_disarm))[3]
+    above = at_disarm - later.true_track[-1][3]
+    assert above < 0.5, f"disarmed {above:.1f} m above where it came to rest (the autopilot said {disarmed.altitude:.1f} m above home)"
+
+
 def altitude_at(seen: Seen, t: float) -> float:
     """The altitude the autopilot reported last before `t`."""
     return next(a for when, a in reversed(seen.altitudes) if when <= t)
@@ -605,6 +620,7 @@ def fly_killed_and_resumed(flight: Flight, tmp: Path) -> dict:
     t_start = time.monotonic()
     with riskland_serve(tmp / "killed.toml", tmp / "resumed.out") as resumed:
         seen = gcs.wait("touchdown and disarm", lambda s: not s.armed, 180)
+        t_disarm = time.monotonic()
         deadline = time.monotonic() + 10
         while not landings(log_dir) and time.monotonic() < deadline:
             time.sleep(0.2)
@@ -623,7 +639,7 @@ def fly_killed_and_resumed(flight: Flight, tmp: Path) -> dict:
     record = landings(log_dir)[-1]
     assert record["landed"] and record["final_state"] == "LANDED" and record["trigger"]["kind"] == "resume", record
     assert record["resumed_from"]["trigger"]["kind"] == "command" and 2.0 <= record["resumed_from"]["gap_s"] < 2.0 + RESUME_LIMIT_S + 1.0
-    assert seen.altitude < 0.5
+    assert_disarmed_on_the_ground(gcs, seen, t_disarm)
     touchdown = (seen.north, seen.east)
     truth = static_truth(touchdown)
     assert truth.success and record["success"] is True, f"touchdown at {touchdown}: {truth}"
