@@ -18,11 +18,14 @@ pixels), and its 1σ is their spread over √n. Where a roof holds most of the c
 median is the roof's; but a corner z up measures the displacement off by z·(g₁ − g₂), along a
 lever each corner knows, so the corners that lie on their levers below what the median
 followed are the ground seen round the roof, and the estimate is theirs: the ground is the
-lowest layer in view. A step whose velocity changed faster than a multirotor can is not ok. Corners are found (Shi-Tomasi) cell by cell in a keyframe, so that
-one high-contrast thing in view cannot take them all, and followed by pyramidal Lucas-Kanade
-from the keyframe itself, started from where the predicted motion puts them and checked by a
-track back; a new keyframe is taken once fewer than half of its corners still hold. Tracking
-from the keyframe, not frame to frame, keeps the error from adding up at the frame rate.
+lowest layer in view. A step's velocity is the slope of the positions over the last 0.3 s, and
+a step reached faster than a multirotor can change its velocity is not ok. Corners are found
+(Shi-Tomasi) cell by cell in a keyframe, so that one high-contrast thing in view cannot take
+them all, and followed by pyramidal Lucas-Kanade from the keyframe itself, started from where
+the predicted motion puts them and checked by a track back; a new keyframe is taken once fewer
+than half of its corners still fit the motion (as ground or as standing on it), or the
+ground's run low. Tracking from the keyframe, not frame to frame, keeps the error from adding
+up at the frame rate.
 
 The ground's scale is the height above it, and a barometer's is off by a bias that drifts
 slowly (PX4 SIH's read a metre low by the end of a landing): a third of 3 m, a thirtieth of
@@ -94,8 +97,8 @@ class OdometryParams:
     layer_max_depth_share: float = 0.8
     track_noise_px: float = 0.3  # a tracked corner's 1σ, for when a depth is told from none
     # A step's velocity is the slope of the ok positions over this long: the difference of two
-    # frames 1/15 s apart turns 3 cm of jitter into 0.6 m/s, and the lander's derivative term
-    # flies on it. The velocity gate judges the raw difference against it.
+    # frames 1/15 s apart turns 5 cm of jitter (PX4 SIH's at 35 m) into 0.75 m/s, and the
+    # lander's derivative term flies on it. The velocity gate judges the raw difference against it.
     velocity_window_s: float = 0.3
 
 
@@ -372,12 +375,17 @@ def _lowest_layer(samples: np.ndarray, lever: np.ndarray, estimate: np.ndarray, 
     (twice: a roof, a lower roof, the ground)."""
     reach2 = np.sum(lever * lever, axis=1)
     far = reach2 > 0.0
-    for _ in range(2):
+    reach2 = np.where(far, reach2, 1.0)
+    noise = p.track_noise_px * gsd_m / np.sqrt(reach2)
+
+    def on_levers(estimate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each corner's depth below `estimate`'s layer, and whether it lies on its lever."""
         offset = samples - estimate
-        depth = -np.sum(offset * lever, axis=1) / np.where(far, reach2, 1.0)
-        off_lever = np.linalg.norm(offset + depth[:, None] * lever, axis=1)
-        fits = far & (off_lever <= 2.0 * gsd_m)
-        noise = p.track_noise_px * gsd_m / np.sqrt(np.where(far, reach2, 1.0))
+        depth = -np.sum(offset * lever, axis=1) / reach2
+        return depth, far & (np.linalg.norm(offset + depth[:, None] * lever, axis=1) <= 2.0 * gsd_m)
+
+    for _ in range(2):
+        depth, fits = on_levers(estimate)
         # `depth` is in the scale of the layer followed, which the flat model takes for the
         # ground at `height_m`: a ground corner under a roof z up lies z·h/(h − z) below it there.
         drop = np.where(depth > 0.0, depth * height_m / (height_m + np.maximum(depth, 0.0)), 0.0)
@@ -390,10 +398,7 @@ def _lowest_layer(samples: np.ndarray, lever: np.ndarray, estimate: np.ndarray, 
         estimate, sigma = lower, lower_sigma
         near = np.zeros_like(near)
         near[np.flatnonzero(below)[chosen]] = True
-    offset = samples - estimate
-    depth = -np.sum(offset * lever, axis=1) / np.where(far, reach2, 1.0)
-    consistent = near | (far & (np.linalg.norm(offset + depth[:, None] * lever, axis=1) <= 2.0 * gsd_m))
-    return estimate, sigma, near, int(consistent.sum())
+    return estimate, sigma, near, int((near | on_levers(estimate)[1]).sum())
 
 
 def _robust_mean(samples: np.ndarray, gsd_m: float, expected: np.ndarray | None = None, reach_m: float = 0.0, enough: int = 1) -> tuple[np.ndarray, float, np.ndarray]:
