@@ -183,9 +183,7 @@ class VisualOdometry:
         reach = 0.5 * self.params.max_accel_m_s2 * dt * dt + self.params.velocity_margin_m_s * dt
         gsd = self.camera.gsd_m(height)
         estimate, sigma, near = _robust_mean(displacement[inside], gsd, predicted - key.position, reach, self.params.min_inliers)
-        median_near = near
-        estimate, sigma, near, consistent = _lowest_layer(displacement[inside], (g1 - g2)[inside], estimate, sigma, near, gsd, height, self.params)
-        lowered = near is not median_near
+        estimate, sigma, near, consistent, lowered = _lowest_layer(displacement[inside], (g1 - g2)[inside], estimate, sigma, near, gsd, height, self.params)
         inliers = int(near.sum())
         reason = ""
         if inliers < self.params.min_inliers:
@@ -362,9 +360,10 @@ def _at_height(level: Pose, height_m: float) -> Pose:
 
 
 def _lowest_layer(samples: np.ndarray, lever: np.ndarray, estimate: np.ndarray, sigma: float, near: np.ndarray, gsd_m: float, height_m: float,
-                  p: OdometryParams) -> tuple[np.ndarray, float, np.ndarray, int]:
+                  p: OdometryParams) -> tuple[np.ndarray, float, np.ndarray, int, bool]:
     """The displacement measured by the lowest layer of corners in view, its 1σ and which
-    corners they are, and how many corners fit it as ground or as standing above it.
+    corners they are, how many corners fit it as ground or as standing above it, and whether
+    that layer lies below the one `estimate` followed.
 
     A corner z above the ground measures m = d + z·(g₁ − g₂) (`lever`): along its lever, and
     nowhere else, whatever its height. So from the `estimate` the median gave, each corner's
@@ -376,6 +375,7 @@ def _lowest_layer(samples: np.ndarray, lever: np.ndarray, estimate: np.ndarray, 
     reach2 = np.sum(lever * lever, axis=1)
     far = reach2 > 0.0
     reach2 = np.where(far, reach2, 1.0)
+    lowered = False
     noise = p.track_noise_px * gsd_m / np.sqrt(reach2)
 
     def on_levers(estimate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -395,10 +395,10 @@ def _lowest_layer(samples: np.ndarray, lever: np.ndarray, estimate: np.ndarray, 
         lower, lower_sigma, chosen = _robust_mean(samples[below], gsd_m)
         if chosen.sum() < p.min_inliers or lower_sigma > p.max_sigma_m:
             break
-        estimate, sigma = lower, lower_sigma
+        estimate, sigma, lowered = lower, lower_sigma, True
         near = np.zeros_like(near)
         near[np.flatnonzero(below)[chosen]] = True
-    return estimate, sigma, near, int((near | on_levers(estimate)[1]).sum())
+    return estimate, sigma, near, int((near | on_levers(estimate)[1]).sum()), lowered
 
 
 def _robust_mean(samples: np.ndarray, gsd_m: float, expected: np.ndarray | None = None, reach_m: float = 0.0, enough: int = 1) -> tuple[np.ndarray, float, np.ndarray]:
