@@ -9,6 +9,10 @@ from enum import Enum
 
 from riskland.geometry import Pose, PoseValues
 
+TRUE_POSE_FRESH_S = 0.5
+"""A simulator's true pose older than this is not where the vehicle is now: the scene source
+renders no frame from it, and the truth reads as unknown."""
+
 
 class FlightMode(str, Enum):
     OFFBOARD = "offboard"

@@ -28,16 +28,15 @@ from riskland.emulation.scene_camera import SceneCamera
 from riskland.emulation.synthetic import generate_scene
 from riskland.emulation.truth import TouchdownTruth, touchdown_truth
 from riskland.geometry import CameraModel, Pose
+from riskland.telemetry import TRUE_POSE_FRESH_S
 
 log = logging.getLogger("riskland")
-
-TRUTH_FRESH_S = 0.5  # a true pose older than this is not the vehicle's now
 
 
 class TruePoses(Protocol):
     """Where the simulator says the vehicle is (`vehicle/simulator_truth.py`)."""
 
-    def pose_at(self, t: float, fresh_s: float = 0.5) -> Pose | None: ...
+    def pose_at(self, t: float, fresh_s: float = TRUE_POSE_FRESH_S) -> Pose | None: ...
 
     def newest_t(self) -> float | None: ...
 
@@ -67,13 +66,13 @@ class SceneSource:
         time, like a real camera's frame.
 
         With the simulator's truth the frame is taken at its newest sample's time (at most
-        `TRUTH_FRESH_S` ago), and paired with the estimate of that moment: at "now" each stream
+        `TRUE_POSE_FRESH_S` ago), and paired with the estimate of that moment: at "now" each stream
         stands at its own newest sample, 10–30 ms stale and not alike, and at the 20°/s of a
         landing's turns that is 0.5–1° between the attitude the frame is seen from and the one
         it is paired with, which a real camera's timestamped frame does not have (at 35 m,
         0.3–0.6 m on the ground, frame by frame). None while that sample has had its frame."""
         t = now
-        if self.simulator is not None and (newest := self.simulator.newest_t()) is not None and 0.0 <= now - newest <= TRUTH_FRESH_S:
+        if self.simulator is not None and (newest := self.simulator.newest_t()) is not None and 0.0 <= now - newest <= TRUE_POSE_FRESH_S:
             if newest <= self._last_t:
                 return None
             t = self._last_t = newest
@@ -87,7 +86,7 @@ class SceneSource:
     def _true_pose(self, t: float) -> Pose | None:
         if self.simulator is None:
             return None
-        pose = self.simulator.pose_at(t, TRUTH_FRESH_S)
+        pose = self.simulator.pose_at(t, TRUE_POSE_FRESH_S)
         if pose is None and not self._warned:
             log.warning("camera.render_at = 'simulator', but the simulator sends no truth (HIL_STATE_QUATERNION, SIMSTATE): "
                         "rendering at the autopilot's estimate until it does")

@@ -28,6 +28,7 @@ from collections import deque
 from pymavlink.dialects.v20 import all as mavlink
 
 from riskland.geometry import Pose
+from riskland.telemetry import TRUE_POSE_FRESH_S
 from riskland.vehicle.dialect import Autopilot
 from riskland.vehicle.telemetry import PoseHistory, Sample, push_sample
 
@@ -88,7 +89,7 @@ class SimulatorTruth:
         """When the newest true pose was received; None before any."""
         return self._position[-1].t if self._position else None
 
-    def pose_at(self, t: float, fresh_s: float = 0.5) -> Pose | None:
+    def pose_at(self, t: float, fresh_s: float = TRUE_POSE_FRESH_S) -> Pose | None:
         """The true pose at `t`; None before it is known, or once the simulator has said
         nothing for `fresh_s`."""
         if not self._position or t - self._position[-1].t > fresh_s:
