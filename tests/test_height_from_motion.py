@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -54,6 +55,19 @@ def test_a_pure_descent_has_no_height_at_the_centre_of_the_view() -> None:
     c = estimate.known[150:210, 290:350]
     assert c.mean() < 0.05  # no parallax there: an honest unknown
     assert estimate.known[:, :40].mean() > 0.5  # the edges move radially and are measured
+
+
+@pytest.mark.parametrize(("baseline_ne", "shift_px"), [((0.005, 0.0), (0, 3)), ((0.005, 0.0), (0, -8)), ((0.0, 0.005), (-3, 0))])
+def test_a_hovering_camera_reads_no_flow_error_as_a_point_just_under_it(baseline_ne, shift_px) -> None:
+    # 5 mm apart, and the frame 3-8 px off along the motion (a flow's error, a mover filling the
+    # view): without a ceiling, 98% of the frame read 19.4-20.6 m under a camera at 20 m, σ < 0.5 m.
+    scene = box_scene()
+    before, after = Pose.at(0.0, 0.0, 20.0), Pose.at(*baseline_ne, 20.0)
+    image = SceneCamera(scene, CAMERA).render(before, 0.0).image
+    shifted = cv2.warpAffine(image, np.float32([[1, 0, shift_px[0]], [0, 1, shift_px[1]]]), (image.shape[1], image.shape[0]), borderMode=cv2.BORDER_REFLECT)
+    cue = HeightCue(HeightConfig(), CAMERA)
+    cue.update(image, before, 0.0)
+    assert cue.update(shifted, after, 0.5).known_share == 0.0
 
 
 def test_the_first_frame_has_no_height() -> None:
@@ -113,8 +127,6 @@ class RoofLooksSafest:
         self.lut = risk_lut(table)
 
     def risk(self, view: CameraView) -> np.ndarray:
-        import cv2
-
         return cv2.LUT(view.labels, self.lut)
 
 

@@ -56,6 +56,15 @@ class PinholeView:
         return PinholeView(S @ self.K, self.R_world_from_camera, self.centre_m)
 
 
+BELOW_CAMERA_SHARE = 0.2
+"""A height is of a point at least this share of the lower camera's altitude below it (and 1 m),
+or unknown. Near the cameras' own height the parallax per metre grows without bound, and so a
+flow's error over a baseline of millimetres (a hovering vehicle's) reads as a point a metre or two
+under the camera with σ_h ≈ 0.4 m: 0.3% of a frame at 19.7 m under a camera at 20.8 m. Nothing the
+vehicle flies over stands that close under it; at 0.2 of the altitude, σ_h = (0.2 z)²·σ_flow/(f b)
+keeps such errors out of every baseline over z²/20000 m (2 cm at 20 m)."""
+
+
 @dataclass(frozen=True)
 class ParallaxParams:
     work_width_px: int = 320  # frames are resized to this width first (the flow's cost)
@@ -169,6 +178,8 @@ class ParallaxEstimator:
         height = np.full((h, w), np.nan, np.float32)
         sigma = np.full((h, w), np.inf, np.float32)
         best = np.full((h, w), np.inf, np.float32)
+        lower_m = min(now.centre_m[2], then.centre_m[2])
+        ceiling_m = lower_m - max(1.0, BELOW_CAMERA_SHARE * lower_m)
         visible = np.ones((h, w), bool)
         if p.visible_height_m is not None:
             visible = _in_frame(*_apply(plane_and_parallax(now_s, then_s, p.visible_height_m)[0], x, y), w, h)
@@ -197,7 +208,7 @@ class ParallaxEstimator:
                 px_per_m = np.sqrt(vv) / denom
                 off_line = np.abs(vx * wy - vy * wx) / np.sqrt(vv) / denom
                 level_sigma = p.flow_sigma_px / px_per_m
-                good = in_then & (level_sigma <= p.max_sigma_m) & (off_line <= p.max_epipolar_px) & (roundtrip <= p.max_roundtrip_px)
+                good = in_then & (level_sigma <= p.max_sigma_m) & (off_line <= p.max_epipolar_px) & (roundtrip <= p.max_roundtrip_px) & (level_h <= ceiling_m)
             take = good & visible & (roundtrip < best)
             np.copyto(height, level_h, where=take, casting="unsafe")
             np.copyto(sigma, level_sigma, where=take, casting="unsafe")
