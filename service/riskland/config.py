@@ -302,6 +302,12 @@ class HeightConfig:
         "(a roof filling the view is not the ground).",
         lo=0.0, hi=100.0,
     )
+    surface_radius_m: float = param(
+        1.0,
+        "The descent flies its altitude over the surface under the spot, the median height seen within this radius of it "
+        "(the datum where no estimate saw it): it slows, and hands over to the land mode, over a platform as over the ground.",
+        lo=0.1, hi=10.0,
+    )
 
 
 @dataclass(frozen=True)

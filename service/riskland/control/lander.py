@@ -26,6 +26,7 @@ from riskland.control.setpoint import Setpoint
 from riskland.errors import InvalidInputError
 from riskland.geometry import CameraModel, Pose
 from riskland.risk.pipeline import FrameAssessment, RiskPipeline
+from riskland.risk.surface import HeightSummary, SurfaceMemory, SurfaceSample
 from riskland.telemetry import FlightMode, Telemetry
 
 
@@ -147,11 +148,13 @@ def mermaid_diagram() -> str:
 
 @dataclass(frozen=True)
 class RiskFrame:
-    """A risk image (uint8 levels 0..4, the camera's size) and the pose it was seen from."""
+    """A risk image (uint8 levels 0..4, the camera's size) and the pose it was seen from, with
+    the surface the height cue saw in it, if it saw any."""
 
     t: float
     risk: np.ndarray
     pose: Pose
+    surface: SurfaceSample | None = None
 
 
 @dataclass(frozen=True)
@@ -182,6 +185,8 @@ class LanderDecision:
     rejected: tuple[str, ...] = ()
     reason: str = ""
     timings_ms: dict[str, float] = field(default_factory=dict)
+    surface_m: float | None = None  # the surface under the target, above the datum (None: not seen, flown as the datum)
+    heights: HeightSummary | None = None  # this step's frame's height estimate, where it had one
 
 
 class Lander:
@@ -191,6 +196,10 @@ class Lander:
         self.horizontal = HorizontalController(config.control)
         self.altitude = AltitudeController(config.control)
         self.descent = DescentLaw.from_config(config.descent)
+        self.surface = SurfaceMemory(config.height.surface_radius_m)
+        self._surface_m: float | None = None  # under the target, this step
+        self._surface_at: np.ndarray | None = None  # the target it was last asked for, and its answer
+        self._surface_cached: float | None = None
         self._timer = timer
         self.state = State.STANDBY
         self.reason = ""
@@ -240,7 +249,7 @@ class Lander:
             events.add(Event.TAKEOVER_TIMEOUT)
         if inp.t - self._t_frame > lc.frame_timeout_s:
             events.add(Event.FRAME_TIMEOUT)
-        if tel.altitude_m <= lc.final_altitude_m:
+        if self._above_surface_m(tel) <= lc.final_altitude_m:
             events.add(Event.FINAL_ALTITUDE)
         if new_frame is not None:
             events.add(Event.SPOT_CONSISTENT if self._consistent(new_frame, tel) else Event.SPOT_LOST)
@@ -249,6 +258,22 @@ class Lander:
         if lc.no_safe_spot_s > 0 and not self._accept_best and inp.t - self._t_safe_seen > lc.no_safe_spot_s:
             events.add(Event.NO_SAFE_SPOT)
         return events
+
+    def _above_surface_m(self, tel: Telemetry) -> float:
+        """The altitude over the surface under the target. Never over less than the datum: a
+        surface read below it is a ground fit gone wrong as often as ground falling away, and the
+        datum's hand-over is the one that is safe for both."""
+        return tel.altitude_m - max(self._surface_m or 0.0, 0.0)
+
+    def _surface_under_target(self, new_sample: bool) -> float | None:
+        """The surface under the target, asked again only when a sample has come or the target
+        has moved: most steps have neither, and a query may scan every sample kept."""
+        if self.state not in CONTROLLING or not len(self.surface):
+            return None
+        target = self._target_ne()
+        if new_sample or self._surface_at is None or not np.array_equal(target, self._surface_at):
+            self._surface_at, self._surface_cached = target.copy(), self.surface.height_at(target)
+        return self._surface_cached
 
     def _met_ground(self, t: float, tel: Telemetry) -> bool:
         """Its own touchdown has stopped sinking for GROUND_WINDOW_S (see GROUND_SINK_SHARE)."""
@@ -284,6 +309,8 @@ class Lander:
         tel = self._telemetry
         centre = (tel.north_m, tel.east_m) if tel else (0.0, 0.0)
         self.pipeline.reset(centre, keep_memory=self.warm_frames > 0)
+        if not self.warm_frames:
+            self.surface.reset()
         self.horizontal.reset()
         self.altitude.reset()
         self.descent.reset(tel.altitude_m if tel else 0.0, t)
@@ -340,15 +367,20 @@ class Lander:
         return Command.NONE
 
     # -- control ------------------------------------------------------------------------------
+    def _target_ne(self) -> np.ndarray:
+        """Where the vehicle is steered: p̄, or a committed spot, or where it was taken over."""
+        a = self._assessment
+        if self.state is State.TAKEOVER:
+            return self._hold_ne
+        if self._commit_ne is not None:
+            return self._commit_ne
+        return np.array(a.mean_ne) if (a is not None and a.mean_ne is not None) else self._hold_ne
+
     def _control(self, t: float) -> tuple[Setpoint, tuple[float, float], float]:
         tel = self._telemetry
         assert tel is not None  # controlling states are left as soon as telemetry is lost
         a = self._assessment
-        target_ne = np.array(a.mean_ne) if (a is not None and a.mean_ne is not None) else self._hold_ne
-        if self.state is State.TAKEOVER:
-            target_ne = self._hold_ne
-        elif self._commit_ne is not None:
-            target_ne = self._commit_ne
+        target_ne = self._target_ne()
         rate = None
         if self.state is State.TOUCHDOWN:
             roll, pitch = self._steer(target_ne, tel, t)
@@ -356,7 +388,7 @@ class Lander:
             return setpoint, (float(target_ne[0]), float(target_ne[1])), 0.0
         if self.state is State.DESCEND and a is not None and self._consistent(a, tel):
             # A committed spot was never found clear, so it gets the slow rate.
-            rate = descent_rate(self.config.descent, tel.altitude_m, a.clearance_m if self._commit_ne is None else 0.0)
+            rate = descent_rate(self.config.descent, self._above_surface_m(tel), a.clearance_m if self._commit_ne is None else 0.0)
         descending = rate is not None
         target_alt = self.descent.update(descending, tel.altitude_m, t, rate)
         roll, pitch = self._steer(target_ne, tel, t)
@@ -377,6 +409,7 @@ class Lander:
         tel = self._telemetry
         if tel is not None and tel.landed and self.warm_frames:
             self.pipeline.memory.reset()
+            self.surface.reset()
             self.warm_frames = 0
         if frame is None:
             return
@@ -403,6 +436,9 @@ class Lander:
 
         if self.state is State.STANDBY:
             self._warm(inp.frame, rejected)
+        sampled = inp.frame is not None and inp.frame.surface is not None and (self.state is State.STANDBY or self.state in CONTROLLING)
+        if sampled:
+            self.surface.add(inp.frame.surface)
 
         new_frame: FrameAssessment | None = None
         if inp.frame is not None and self.state in CONTROLLING:
@@ -419,6 +455,7 @@ class Lander:
                 else:
                     rejected.append(f"frame: {assessment.reason}")
 
+        self._surface_m = self._surface_under_target(sampled)
         event = self._fire(self._events(inp, new_frame))
         command = self._transition(event, inp.t) if event is not None else Command.NONE
 
@@ -440,4 +477,6 @@ class Lander:
             rejected=tuple(rejected),
             reason=self.reason,
             timings_ms=timings,
+            surface_m=self._surface_m,
+            heights=inp.frame.surface.summary if inp.frame is not None and inp.frame.surface is not None else None,
         )

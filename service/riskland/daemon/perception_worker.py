@@ -98,10 +98,12 @@ class PerceptionWorker:
         if self.vision is not None:  # every frame feeds the odometry; without the GPS it places the frame
             pose = self.vision.on_frame(view.image, view.pose, view.t, self.tracker.position_lost is not None)
         risk = self.segmenter.risk(view)
+        surface = None
         if self._height is not None:
             # The scene source renders a depth frame with each view; a real camera gives none yet.
-            risk, _ = self._height.raise_risk(risk, view.image, pose, view.t, self.config.risk.high_level, view.depth_m)
-        return RiskFrame(view.t, risk, pose), view.image
+            risk, heights = self._height.raise_risk(risk, view.image, pose, view.t, self.config.risk.high_level, view.depth_m)
+            surface = self._height.sample(heights, pose, view.t, self.config.height.surface_radius_m)
+        return RiskFrame(view.t, risk, pose, surface), view.image
 
     def close(self) -> None:
         self._inference.shutdown(wait=False, cancel_futures=True)

@@ -146,7 +146,8 @@ def fly_landing(
             if height_cue is not None:
                 depth = noisy_depth(view.depth_m, camera, height_cue.depth_model, depth_noise) if config.height.source != "motion" and view.depth_m is not None else None
                 risk, heights = height_cue.raise_risk(risk, view.image, seen_from, t, config.risk.high_level, depth)
-            frame = RiskFrame(t, risk, seen_from)
+            surface = height_cue.sample(heights, seen_from, t, config.height.surface_radius_m) if heights is not None else None
+            frame = RiskFrame(t, risk, seen_from, surface)
             frames += 1
         decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0), **lander_flags(lost, position)))
         decisions.append(decision)

@@ -24,6 +24,7 @@ from riskland.geometry import CameraModel, Pose
 from riskland.perception.depth_heights import StereoDepthModel, fuse_estimates, heights_from_depth
 from riskland.perception.parallax import HeightEstimate, ParallaxEstimator, ParallaxParams, PinholeView
 from riskland.risk.memory import UNKNOWN
+from riskland.risk.surface import HeightSummary, SurfaceSample
 
 
 @dataclass(frozen=True)
@@ -88,12 +89,47 @@ class HeightCue:
             estimate = fuse_estimates(estimate, heights_from_depth(depth_m, self.camera, pose, self.depth_model))
         return height_risk(risk, estimate, self.config, high_level, self.camera.gsd_m(max(pose.altitude_m, 1.0))), estimate
 
+    def sample(self, estimate: HeightEstimate, pose: Pose, t: float, radius_m: float) -> SurfaceSample | None:
+        """The surface this frame's estimate saw (`surface_sample`); None where it knows nothing
+        (no earlier frame yet, a frame between estimates)."""
+        if not estimate.known.any():
+            return None
+        return surface_sample(estimate, self.camera, pose, t, self.config.elevated_m, radius_m)
+
     def _earlier(self, view: PinholeView) -> _Kept | None:
         if not self._kept:
             return None
         baselines = [float(np.linalg.norm(k.view.centre_m - view.centre_m)) for k in self._kept]
         far_enough = [i for i, b in enumerate(baselines) if b >= self.config.min_baseline_m]
         return self._kept[far_enough[-1] if far_enough else int(np.argmax(baselines))]
+
+
+_SURFACE_MIN_STRIDE_PX = 4  # at most 160 × 90 points from a 640 × 360 frame
+
+
+def surface_sample(estimate: HeightEstimate, camera: CameraModel, pose: Pose, t: float, elevated_m: float, radius_m: float) -> SurfaceSample:
+    """The known heights as ground points of the surface (height above the datum: the estimate's
+    fitted ground plus the height over it), placed where each pixel's ray meets that surface: a
+    roof seen off to the side stands nearer the point below the camera than the ground its pixel
+    would show. Pixels are taken about `radius_m`/2 apart on the ground, so that a disc of that
+    radius holds several wherever the frame was seen."""
+    height = estimate.height_m
+    known = np.isfinite(height)
+    stride = max(_SURFACE_MIN_STRIDE_PX, round(0.5 * radius_m / camera.gsd_m(max(pose.altitude_m, 1e-3))))
+    rows, cols = np.nonzero(known[::stride, ::stride])
+    rows, cols = rows * stride, cols * stride
+    surface = height[rows, cols] + np.float32(estimate.ground_offset_m)
+    # Each pixel's ray in NED, per metre along the optical axis.
+    rays = np.stack([(cols - camera.cx) / camera.fx, (rows - camera.cy) / camera.fy, np.ones(len(rows))], axis=1) @ camera.rotation_world_from_camera(pose).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        along = (pose.altitude_m - surface) / rays[:, 2]  # where the ray meets the surface
+    points = np.stack([pose.north_m + along * rays[:, 0], pose.east_m + along * rays[:, 1], surface], axis=1)
+    points = points[np.isfinite(points).all(axis=1) & (along > 0)].astype(np.float32)
+    summary = HeightSummary(
+        known_share=float(known.mean()), elevated_share=float(estimate.elevated(elevated_m)[known].mean()) if known.any() else 0.0,
+        baseline_m=float(estimate.baseline_m), ground_offset_m=float(estimate.ground_offset_m),
+    )
+    return SurfaceSample(t, points, summary)
 
 
 _RULE_WIDTH_PX = 320  # the step and width rules run at this width, with kernels of at most _MAX_KERNEL_PX

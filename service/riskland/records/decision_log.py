@@ -22,6 +22,7 @@ from riskland.control.lander import Command, Event, LanderDecision, State
 from riskland.control.setpoint import Setpoint
 from riskland.errors import RisklandError
 from riskland.risk.pipeline import FrameAssessment, Spot
+from riskland.risk.surface import HeightSummary
 
 SCHEMA_VERSION = 1
 SHELL_FIELDS = ("sent_t", "frame_pose")
@@ -80,6 +81,7 @@ def decision_from_dict(data: dict[str, Any]) -> LanderDecision:
             "target_ne": _tuple_or_none(fields["target_ne"]),
             "frame": _frame_from_dict(fields["frame"]),
             "rejected": tuple(fields["rejected"]),
+            "heights": HeightSummary(**fields["heights"]) if fields.get("heights") is not None else None,
         }
     )
 
