@@ -31,6 +31,8 @@ def test_bench_json_reports_every_stage(capsys: pytest.CaptureFixture[str]) -> N
     heights = report["heights"]
     assert 0 < heights["render_2_5d_ms_median"] <= heights["render_2_5d_ms_p95"]
     assert 0 < heights["height_cue_ms_median"] <= heights["height_cue_ms_p95"]
+    # Every other frame estimates in flight, the frames between only keep theirs: under one estimate a frame.
+    assert 0 < heights["height_cue_ms_per_frame_in_flight"] < heights["height_cue_ms_p95"]
     assert 0 < heights["height_known_share_median"] <= 1  # the bench's path gives the cue a baseline
     odometry = report["odometry"]
     assert 0 < odometry["odometry_ms_median"] <= odometry["odometry_ms_p95"]

@@ -271,6 +271,9 @@ class HeightConfig:
     depth_baseline_m: float = param(0.065, "The depth camera's stereo baseline: its depth noise grows as Z² over it.", lo=0.01, hi=1.0)
     depth_range_m: float = param(15.0, "The depth camera's range; beyond it the height is unknown.", lo=0.5, hi=100.0)
     work_width_px: int = param(640, "Frames are resized to this width for the flow: its cost and its resolution.", lo=64, hi=4096)
+    solve_stride_px: int = param(
+        2, "The flow runs on every pixel of the working size; heights are solved on every this many of each row and column, each for its block.", lo=1, hi=8
+    )
     every_frames: int = param(
         2, "Heights are estimated on every this many frames (each is kept for the parallax): the memory keeps what stood up between them.", lo=1, hi=100
     )

@@ -114,7 +114,8 @@ def run_height_bench(config: Config, frames: int, seed: int = 0, progress: bool 
     camera = CameraModel.from_config(config.camera)
     scene_camera = SceneCamera(generate_scene(seed, SyntheticSpec(heights=True)), camera)
     cue = HeightCue(dataclasses.replace(config.height, every_frames=1), camera)
-    render_ms, cue_ms, known = [], [], []
+    in_flight = HeightCue(config.height, camera)  # estimating every `every_frames`-th frame, as flight does
+    render_ms, cue_ms, flight_ms, known = [], [], [], []
     for i in tqdm(range(frames), desc="height bench", unit="frame", disable=not progress, leave=False):
         pose = flight_pose(i, frames, end_alt_m=10.0)
         t0 = time.perf_counter()
@@ -123,14 +124,19 @@ def run_height_bench(config: Config, frames: int, seed: int = 0, progress: bool 
         estimate = cue.update(view.image, pose, i / 15.0)
         height_risk(np.zeros(view.image.shape[:2], np.uint8), estimate, config.height, config.risk.high_level, camera.gsd_m(pose.altitude_m))
         t2 = time.perf_counter()
+        flight_estimate = in_flight.update(view.image, pose, i / 15.0)
+        height_risk(np.zeros(view.image.shape[:2], np.uint8), flight_estimate, config.height, config.risk.high_level, camera.gsd_m(pose.altitude_m))
+        t3 = time.perf_counter()
         render_ms.append((t1 - t0) * 1e3)
         cue_ms.append((t2 - t1) * 1e3)
+        flight_ms.append((t3 - t2) * 1e3)
         known.append(estimate.known_share)
     return {
         "render_2_5d_ms_median": round(float(np.median(render_ms)), 3),
         "render_2_5d_ms_p95": round(float(np.percentile(render_ms, 95)), 3),
         "height_cue_ms_median": round(float(np.median(cue_ms)), 3),
         "height_cue_ms_p95": round(float(np.percentile(cue_ms, 95)), 3),
+        "height_cue_ms_per_frame_in_flight": round(float(np.mean(flight_ms)), 3),
         "height_known_share_median": round(float(np.median(known)), 3),
         "work_width_px": config.height.work_width_px,
         "every_frames": config.height.every_frames,
@@ -268,7 +274,8 @@ def format_report(report: dict[str, object]) -> str:
         "",
         f"2.5D (the synthetic block standing up; height cue at {hb['work_width_px']} px, planes {hb['sweep_heights_m']} m)",  # type: ignore[index]
         f"  scene camera   median {hb['render_2_5d_ms_median']:.2f} ms   p95 {hb['render_2_5d_ms_p95']:.2f} ms",  # type: ignore[index]
-        f"  height cue     median {hb['height_cue_ms_median']:.2f} ms   p95 {hb['height_cue_ms_p95']:.2f} ms per estimate (one every {config_every} frames in flight)   share of pixels with a height {hb['height_known_share_median']:.2f}",  # type: ignore[index]
+        f"  height cue     median {hb['height_cue_ms_median']:.2f} ms   p95 {hb['height_cue_ms_p95']:.2f} ms per estimate   share of pixels with a height {hb['height_known_share_median']:.2f}",  # type: ignore[index]
+        f"                 mean {hb['height_cue_ms_per_frame_in_flight']:.2f} ms per frame in flight (an estimate every {config_every} frames)",  # type: ignore[index]
     ]
     vo = report["odometry"]
     lines += [

@@ -46,7 +46,7 @@ class HeightCue:
         self.estimator = ParallaxEstimator(
             ParallaxParams(
                 work_width_px=config.work_width_px, flow_sigma_px=config.flow_sigma_px, max_sigma_m=config.max_sigma_m,
-                max_ground_offset_m=config.max_ground_offset_m, sweep_heights_m=config.sweep_heights_m,
+                max_ground_offset_m=config.max_ground_offset_m, sweep_heights_m=config.sweep_heights_m, solve_stride=config.solve_stride_px,
             )
         )
         scale = min(1.0, config.work_width_px / camera.width_px)

@@ -86,6 +86,7 @@ class ParallaxParams:
     # frame are left unknown (None: no guard). On Brighton's pairs 8 m halves crowns read flat.
     visible_height_m: float | None = None
     fit_ground: bool = True
+    solve_stride: int = 1  # the heights are solved on every this many pixels of the flow, each for its block
     max_ground_offset_m: float = 3.0  # the fitted ground stays within this of the poses' plane
     ground_band_m: float = 0.75  # how far from the fitted plane a pixel still counts as its ground
 
@@ -171,16 +172,19 @@ class ParallaxEstimator:
         now_s = now.scaled(w / full_w, h / full_h)
         then_s = then.scaled(w / image_then.shape[1], h / image_then.shape[0])
 
-        x, y = self._grid(h, w)
+        # The flow runs on every pixel; the heights are solved on every `solve_stride`-th of
+        # each row and column (the flow is smooth at that scale), each standing for its block.
+        k = p.solve_stride
+        x, y = (g[::k, ::k] for g in self._grid(h, w))
         H0, Hinf = plane_and_parallax(now_s, then_s)
         Ax, Ay, Az = _apply(H0, x, y)
         Bx, By, Bz = _apply(Hinf, x, y)
-        height = np.full((h, w), np.nan, np.float32)
-        sigma = np.full((h, w), np.inf, np.float32)
-        best = np.full((h, w), np.inf, np.float32)
+        height = np.full(x.shape, np.nan, np.float32)
+        sigma = np.full(x.shape, np.inf, np.float32)
+        best = np.full(x.shape, np.inf, np.float32)
         lower_m = min(now.centre_m[2], then.centre_m[2])
         ceiling_m = lower_m - max(1.0, BELOW_CAMERA_SHARE * lower_m)
-        visible = np.ones((h, w), bool)
+        visible = np.ones(x.shape, bool)
         if p.visible_height_m is not None:
             visible = _in_frame(*_apply(plane_and_parallax(now_s, then_s, p.visible_height_m)[0], x, y), w, h)
         for level_m in p.sweep_heights_m:
@@ -188,14 +192,14 @@ class ParallaxEstimator:
             # flow stays small and accurate, and the pixel keeps the level that undoes it best.
             Hs = H0 if level_m == 0.0 else plane_and_parallax(now_s, then_s, level_m)[0]
             warped = cv2.warpPerspective(b, Hs, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
-            forward = self._flow.calc(a, warped, None)
+            forward = self._flow.calc(a, warped, None)[::k, ::k]
             xf, yf = x + forward[..., 0], y + forward[..., 1]
             if p.consistency == "roundtrip":
                 back = cv2.remap(self._flow.calc(warped, a, None), xf, yf, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(1e6, 1e6))
                 roundtrip = np.hypot(forward[..., 0] + back[..., 0], forward[..., 1] + back[..., 1])
             else:  # scaled so that max_photometric grey levels weigh as max_roundtrip_px
                 seen = cv2.remap(warped, xf, yf, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-                roundtrip = cv2.absdiff(a, seen).astype(np.float32) * np.float32(p.max_roundtrip_px / p.max_photometric)
+                roundtrip = cv2.absdiff(a[::k, ::k], seen).astype(np.float32) * np.float32(p.max_roundtrip_px / p.max_photometric)
             mx, my, mz = _apply(Hs, xf, yf)
             in_then = _in_frame(mx, my, mz, w, h)
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -217,7 +221,7 @@ class ParallaxEstimator:
         offset = 0.0
         if p.fit_ground:
             height, offset = _above_fitted_ground(height, x, y, p)
-        if (h, w) != (full_h, full_w):
+        if height.shape != (full_h, full_w):
             height = cv2.resize(height, (full_w, full_h), interpolation=cv2.INTER_NEAREST)
             sigma = cv2.resize(sigma, (full_w, full_h), interpolation=cv2.INTER_NEAREST)
         return HeightEstimate(height, sigma, baseline, offset)
