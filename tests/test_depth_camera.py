@@ -50,8 +50,9 @@ def test_beyond_its_range_a_depth_camera_knows_no_height_and_changes_no_risk(vie
     assert not heights_from_depth(far, CAMERA, POSE).known.any()
     cue = HeightCue(HeightConfig(enabled=True, source="depth"), CAMERA)
     risk = np.ones((CAMERA.height_px, CAMERA.width_px), np.uint8)
-    out, _ = cue.raise_risk(risk, view.image, POSE, 0.0, 3, far)
-    np.testing.assert_array_equal(out, risk)
+    reading = cue.read(risk, view.image, POSE, 0.0, 3, far)
+    np.testing.assert_array_equal(reading.risk, risk)
+    assert reading.surface is None
 
 
 def test_a_recorded_depth_file_raises_the_roof_to_high_risk(tmp_path) -> None:
@@ -62,7 +63,8 @@ def test_a_recorded_depth_file_raises_the_roof_to_high_risk(tmp_path) -> None:
     write_depth_png(path, noisy_depth(view.depth_m, CAMERA, StereoDepthModel(), np.random.default_rng(1)))
     depth = read_depth_png(path, (CAMERA.height_px, CAMERA.width_px))
     cue = HeightCue(HeightConfig(enabled=True, source="depth"), CAMERA)
-    out, estimate = cue.raise_risk(np.zeros(depth.shape, np.uint8), view.image, pose, 0.0, 3, depth)
+    reading = cue.read(np.zeros(depth.shape, np.uint8), view.image, pose, 0.0, 3, depth)
+    out, estimate = reading.risk, reading.estimate
     roof = view.labels == Cls.BUILDING
     lawn_clear = cv2.distanceTransform((~roof).astype(np.uint8), cv2.DIST_L2, 5) * CAMERA.gsd_m(7.0) > 0.6  # beyond the wall's step
     assert abs(np.median(estimate.height_m[roof]) - BOX_M) < 0.05

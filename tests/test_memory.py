@@ -242,3 +242,36 @@ def test_pixels_that_show_no_ground_leave_the_map_as_it_was() -> None:
     fresh = RiskMemory(MemoryConfig())
     fresh.update(CAMERA, pose, risk, 0.0)
     assert (fresh.local_view(CAMERA, pose)[:, 10:300] == UNKNOWN).all()
+
+
+@given(
+    points=st.lists(st.tuples(st.floats(-20.0, 20.0), st.floats(-20.0, 20.0)), min_size=1, max_size=30),
+    radius_m=st.floats(0.0, 1.5),
+    level=st.integers(0, 4),
+    before=st.integers(0, 4),
+)
+def test_points_raise_the_ground_within_their_radius_and_nothing_beyond_it(points, radius_m: float, level: int, before: int) -> None:
+    memory = RiskMemory(MemoryConfig(resolution_m=0.25, size_cells=256))
+    memory.update(CAMERA, Pose.at(0.0, 0.0, 40.0), np.full((CAMERA.height_px, CAMERA.width_px), before, np.uint8), 0.0)
+    seen = memory.cells.copy()
+    ne = np.array(points)
+    memory.raise_points(ne, level, radius_m, 1.0)
+    after = memory.cells
+    assert (after >= seen).all()  # it never lowers
+    rows, cols = np.nonzero(after != seen)
+    centres = memory.grid.to_ground(np.stack([cols, rows], axis=1).astype(float))
+    nearest = np.min(np.linalg.norm(centres[:, None, :] - ne[None, :, :], axis=2), axis=1) if len(rows) else np.zeros(0)
+    assert (nearest <= radius_m + 0.25 * 0.71).all()  # a point rounds to its cell: half a diagonal
+    assert (after[rows, cols] == level + 1).all()
+    for n, e in points:  # where each point stands is raised (or was as high already)
+        assert memory.level_at((n, e)) >= level
+
+
+def test_a_roof_raised_where_it_stands_is_high_risk_there_though_its_pixels_met_the_ground_beyond_it() -> None:
+    # The height cue's points say where a roof stands; the risk image put it further out.
+    memory = RiskMemory(MemoryConfig())
+    memory.update(CAMERA, Pose.at(0.0, 0.0, 30.0), np.zeros((CAMERA.height_px, CAMERA.width_px), np.uint8), 0.0)
+    roof = np.stack(np.meshgrid(np.arange(4.0, 8.0, 0.5), np.arange(-2.0, 2.0, 0.5)), axis=-1).reshape(-1, 2)
+    assert memory.raise_points(roof, 3, 0.5, 0.0) > 0
+    assert memory.level_at((6.0, 0.0)) == 3 and memory.level_at((4.0, -2.0)) == 3
+    assert memory.level_at((10.0, 0.0)) == 0 and memory.level_at((0.0, 0.0)) == 0

@@ -33,7 +33,7 @@ def test_a_roof_seen_off_to_the_side_is_placed_over_the_box_not_where_its_pixels
     pose = Pose(0.0, 0.0, -30.0, 0.05, -0.04, 0.3)
     truth = true_heights(SceneCamera(scene, CAMERA).render(pose, 0.0).depth_m, CAMERA, pose)
     estimate = HeightEstimate(truth.astype(np.float32), np.full(truth.shape, 0.1, np.float32), 2.0, 0.0)
-    points = surface_sample(estimate, CAMERA, pose, 0.0, 1.0, 1.0).points
+    points = surface_sample(estimate, CAMERA, pose, 0.0, truth >= 1.0, 1.0).points
     roof, ground = points[points[:, 2] > BOX_M - 0.05], points[points[:, 2] < 0.05]
     assert len(roof) > 50 and len(ground) > 1000
     inside = lambda p, margin: (abs(p[:, 0] - 8.0) <= 3.0 + margin) & (abs(p[:, 1] - 6.0) <= 3.0 + margin)  # noqa: E731
@@ -47,7 +47,7 @@ def test_a_roof_seen_off_to_the_side_is_placed_over_the_box_not_where_its_pixels
 def test_a_fitted_ground_below_the_datum_lowers_the_surface_by_as_much() -> None:
     pose = Pose.at(0.0, 0.0, 20.0)
     flat = np.zeros((CAMERA.height_px, CAMERA.width_px), np.float32)
-    sample = surface_sample(HeightEstimate(flat, flat + 0.1, 2.0, -1.5), CAMERA, pose, 0.0, 1.0, 1.0)
+    sample = surface_sample(HeightEstimate(flat, flat + 0.1, 2.0, -1.5), CAMERA, pose, 0.0, flat >= 1.0, 1.0)
     assert np.allclose(sample.points[:, 2], -1.5)
     assert sample.summary == HeightSummary(1.0, 0.0, 2.0, -1.5)
 
@@ -55,7 +55,7 @@ def test_a_fitted_ground_below_the_datum_lowers_the_surface_by_as_much() -> None
 def _sample(t: float, centre: tuple[float, float], height_m: float, half_m: float = 3.0, spacing_m: float = 0.25) -> SurfaceSample:
     n, e = np.meshgrid(np.arange(-half_m, half_m, spacing_m), np.arange(-half_m, half_m, spacing_m))
     points = np.stack([n.ravel() + centre[0], e.ravel() + centre[1], np.full(n.size, height_m)], axis=1).astype(np.float32)
-    return SurfaceSample(t, points, SUMMARY)
+    return SurfaceSample(t, points, np.zeros(len(points), bool), spacing_m, SUMMARY)
 
 
 @settings(max_examples=40, deadline=None)
@@ -86,9 +86,9 @@ def test_the_newest_sample_that_saw_the_point_answers_for_it(heights, offsets, q
 def test_the_surface_is_the_median_under_the_point_and_too_few_points_are_no_answer() -> None:
     memory = SurfaceMemory(radius_m=1.0, min_points=5)
     points = np.array([[0.0, 0.1, 8.0], [0.2, 0.0, 8.1], [-0.3, 0.2, 7.9], [0.1, -0.4, 8.0], [0.5, 0.5, 30.0], [4.0, 0.0, 1.0]], np.float32)
-    memory.add(SurfaceSample(0.0, points[:4], SUMMARY))
+    memory.add(SurfaceSample(0.0, points[:4], np.zeros(4, bool), 0.25, SUMMARY))
     assert memory.height_at((0.0, 0.0)) is None  # four points under it
-    memory.add(SurfaceSample(1.0, points, SUMMARY))
+    memory.add(SurfaceSample(1.0, points, np.zeros(len(points), bool), 0.25, SUMMARY))
     assert memory.height_at((0.0, 0.0)) == pytest.approx(8.0)  # a speck at 30 m moves no median
     memory.reset()
     assert memory.height_at((0.0, 0.0)) is None

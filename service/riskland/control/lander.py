@@ -414,7 +414,7 @@ class Lander:
         if frame is None:
             return
         try:
-            update = self.pipeline.warm(frame.risk, frame.pose, frame.t)
+            update = self.pipeline.warm(frame.risk, frame.pose, frame.t, frame.surface)
         except InvalidInputError as err:
             rejected.append(f"frame: {err}")
         else:
@@ -443,7 +443,7 @@ class Lander:
         new_frame: FrameAssessment | None = None
         if inp.frame is not None and self.state in CONTROLLING:
             try:
-                assessment = self.pipeline.step(inp.frame.risk, inp.frame.pose, inp.frame.t, not self._accept_best)
+                assessment = self.pipeline.step(inp.frame.risk, inp.frame.pose, inp.frame.t, not self._accept_best, inp.frame.surface)
             except InvalidInputError as err:
                 rejected.append(f"frame: {err}")
             else:

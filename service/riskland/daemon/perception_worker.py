@@ -101,8 +101,8 @@ class PerceptionWorker:
         surface = None
         if self._height is not None:
             # The scene source renders a depth frame with each view; a real camera gives none yet.
-            risk, heights = self._height.raise_risk(risk, view.image, pose, view.t, self.config.risk.high_level, view.depth_m)
-            surface = self._height.sample(heights, pose, view.t, self.config.height.surface_radius_m)
+            reading = self._height.read(risk, view.image, pose, view.t, self.config.risk.high_level, view.depth_m)
+            risk, surface = reading.risk, reading.surface
         return RiskFrame(view.t, risk, pose, surface), view.image
 
     def close(self) -> None:

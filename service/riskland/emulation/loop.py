@@ -130,7 +130,7 @@ def fly_landing(
             t_lost = t
         lost = t_lost is not None
         telemetry = vehicle.telemetry(t)
-        view = risk = frame = heights = position = None
+        view = risk = frame = heights = surface = position = None
         perceive = controlled and i % flight.perception_every == 0 and not vehicle.landed
         if perceive:
             view = scene_camera.render(vehicle.pose, t)
@@ -145,8 +145,8 @@ def fly_landing(
             seen_from = telemetry.pose()
             if height_cue is not None:
                 depth = noisy_depth(view.depth_m, camera, height_cue.depth_model, depth_noise) if config.height.source != "motion" and view.depth_m is not None else None
-                risk, heights = height_cue.raise_risk(risk, view.image, seen_from, t, config.risk.high_level, depth)
-            surface = height_cue.sample(heights, seen_from, t, config.height.surface_radius_m) if heights is not None else None
+                reading = height_cue.read(risk, view.image, seen_from, t, config.risk.high_level, depth)
+                risk, heights, surface = reading.risk, reading.estimate, reading.surface
             frame = RiskFrame(t, risk, seen_from, surface)
             frames += 1
         decision = lander.step(LanderInput(t, telemetry, frame, failsafe=(i == 0), **lander_flags(lost, position)))

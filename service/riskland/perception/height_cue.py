@@ -28,6 +28,16 @@ from riskland.risk.surface import HeightSummary, SurfaceSample
 
 
 @dataclass(frozen=True)
+class HeightReading:
+    """One frame through the height cue: the network's risk with what stands up raised, the
+    heights, and the surface they saw (None where they knew nothing)."""
+
+    risk: np.ndarray
+    estimate: HeightEstimate
+    surface: SurfaceSample | None
+
+
+@dataclass(frozen=True)
 class _Kept:
     t: float
     image: np.ndarray
@@ -78,23 +88,19 @@ class HeightCue:
             )
         return estimate
 
-    def raise_risk(
-        self, risk: np.ndarray, image: np.ndarray, pose: Pose, t: float, high_level: int, depth_m: np.ndarray | None = None
-    ) -> tuple[np.ndarray, HeightEstimate]:
+    def read(self, risk: np.ndarray, image: np.ndarray, pose: Pose, t: float, high_level: int, depth_m: np.ndarray | None = None) -> HeightReading:
         """This frame's heights (from its parallax, its depth frame, or the more certain of both,
-        as `source` says), then the network's risk with what stands up raised (`height_risk`)."""
+        as `source` says), the network's risk with what stands up raised to `high_level`, and the
+        surface the heights saw, with what stands up marked on it."""
         source = self.config.source
         estimate = self.update(image, pose, t) if source != "depth" else HeightEstimate.unknown(image.shape[:2])
         if source != "motion" and depth_m is not None:
             estimate = fuse_estimates(estimate, heights_from_depth(depth_m, self.camera, pose, self.depth_model))
-        return height_risk(risk, estimate, self.config, high_level, self.camera.gsd_m(max(pose.altitude_m, 1.0))), estimate
-
-    def sample(self, estimate: HeightEstimate, pose: Pose, t: float, radius_m: float) -> SurfaceSample | None:
-        """The surface this frame's estimate saw (`surface_sample`); None where it knows nothing
-        (no earlier frame yet, a frame between estimates)."""
-        if not estimate.known.any():
-            return None
-        return surface_sample(estimate, self.camera, pose, t, self.config.elevated_m, radius_m)
+        stands = what_stands(estimate, self.config, self.camera.gsd_m(max(pose.altitude_m, 1.0)))
+        if stands is None:
+            return HeightReading(risk, estimate, None)
+        surface = surface_sample(estimate, self.camera, pose, t, stands, self.config.surface_radius_m)
+        return HeightReading(_raised(risk, stands, high_level), estimate, surface)
 
     def _earlier(self, view: PinholeView) -> _Kept | None:
         if not self._kept:
@@ -107,15 +113,17 @@ class HeightCue:
 _SURFACE_MIN_STRIDE_PX = 4  # at most 160 × 90 points from a 640 × 360 frame
 
 
-def surface_sample(estimate: HeightEstimate, camera: CameraModel, pose: Pose, t: float, elevated_m: float, radius_m: float) -> SurfaceSample:
+def surface_sample(estimate: HeightEstimate, camera: CameraModel, pose: Pose, t: float, stands: np.ndarray, radius_m: float) -> SurfaceSample:
     """The known heights as ground points of the surface (height above the datum: the estimate's
     fitted ground plus the height over it), placed where each pixel's ray meets that surface: a
     roof seen off to the side stands nearer the point below the camera than the ground its pixel
-    would show. Pixels are taken about `radius_m`/2 apart on the ground, so that a disc of that
-    radius holds several wherever the frame was seen."""
+    would show. Each point is marked where `stands` (what the fusion raised) holds. Pixels are
+    taken about `radius_m`/2 apart on the ground, so that a disc of that radius holds several
+    wherever the frame was seen."""
     height = estimate.height_m
     known = np.isfinite(height)
-    stride = max(_SURFACE_MIN_STRIDE_PX, round(0.5 * radius_m / camera.gsd_m(max(pose.altitude_m, 1e-3))))
+    gsd = camera.gsd_m(max(pose.altitude_m, 1e-3))
+    stride = max(_SURFACE_MIN_STRIDE_PX, round(0.5 * radius_m / gsd))
     rows, cols = np.nonzero(known[::stride, ::stride])
     rows, cols = rows * stride, cols * stride
     surface = height[rows, cols] + np.float32(estimate.ground_offset_m)
@@ -124,12 +132,13 @@ def surface_sample(estimate: HeightEstimate, camera: CameraModel, pose: Pose, t:
     with np.errstate(divide="ignore", invalid="ignore"):
         along = (pose.altitude_m - surface) / rays[:, 2]  # where the ray meets the surface
     points = np.stack([pose.north_m + along * rays[:, 0], pose.east_m + along * rays[:, 1], surface], axis=1)
-    points = points[np.isfinite(points).all(axis=1) & (along > 0)].astype(np.float32)
+    keep = np.isfinite(points).all(axis=1) & (along > 0)
     summary = HeightSummary(
-        known_share=float(known.mean()), elevated_share=float(estimate.elevated(elevated_m)[known].mean()) if known.any() else 0.0,
+        known_share=float(known.mean()), standing_share=float(stands[known].mean()) if known.any() else 0.0,
         baseline_m=float(estimate.baseline_m), ground_offset_m=float(estimate.ground_offset_m),
     )
-    return SurfaceSample(t, points, summary)
+    # Points stand `stride` pixels apart at the altitude's scale: as far apart on the ground below.
+    return SurfaceSample(t, points[keep].astype(np.float32), stands[rows, cols][keep], stride * gsd, summary)
 
 
 _RULE_WIDTH_PX = 320  # the step and width rules run at this width, with kernels of at most _MAX_KERNEL_PX
@@ -143,9 +152,25 @@ def _kernel_px(metres: float, gsd_m: float) -> int:
 def height_risk(risk: np.ndarray, estimate: HeightEstimate, config: HeightConfig, high_level: int, gsd_m: float) -> np.ndarray:
     """The network's risk with what stands up, and the steps, raised to at least `high_level`.
     Unknown heights and pixels with no ground (UNKNOWN) are left as they were."""
+    stands = what_stands(estimate, config, gsd_m)
+    return risk if stands is None else _raised(risk, stands, high_level)
+
+
+def _raised(risk: np.ndarray, stands: np.ndarray, high_level: int) -> np.ndarray:
+    raise_to = stands & (risk != UNKNOWN) & (risk < high_level)
+    if not raise_to.any():
+        return risk
+    out = risk.copy()
+    out[raise_to] = high_level
+    return out
+
+
+def what_stands(estimate: HeightEstimate, config: HeightConfig, gsd_m: float) -> np.ndarray | None:
+    """Per pixel, whether it stands `elevated_m` above the fitted ground or is a step no vehicle
+    stands on, and is part of something `min_width_m` wide; None where no height is known."""
     full = estimate.height_m
     if not np.isfinite(full).any():
-        return risk
+        return None
     # At a fixed working size and with bounded kernels: low down a metre is hundreds of pixels.
     scale = min(1.0, _RULE_WIDTH_PX / full.shape[1])
     height = cv2.resize(full, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST) if scale < 1.0 else full
@@ -172,9 +197,4 @@ def height_risk(risk: np.ndarray, estimate: HeightEstimate, config: HeightConfig
         stands = cv2.morphologyEx(stands, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (w, w)))
     if scale < 1.0:
         stands = cv2.resize(stands, (full.shape[1], full.shape[0]), interpolation=cv2.INTER_NEAREST)
-    raise_to = stands.astype(bool) & (risk != UNKNOWN) & (risk < high_level)
-    if not raise_to.any():
-        return risk
-    out = risk.copy()
-    out[raise_to] = high_level
-    return out
+    return stands.astype(bool)

@@ -192,6 +192,34 @@ class RiskMemory:
             seen_t[replace] = t
         return MemoryUpdate(True, "", size[0] * size[1], scrolled, clipped)
 
+    def raise_points(self, ne: np.ndarray, level: int, radius_m: float, t: float) -> int:
+        """Raise the ground within `radius_m` of each point (n, 2) to at least `level`, as if
+        seen at time `t`; points outside the window are left out. The risk images the memory
+        folds in are placed on the ground plane, which puts what stands up where its pixels'
+        rays meet the ground, not where it stands: these points say where it stands. Returns
+        how many cells were raised."""
+        if not len(ne):
+            return 0
+        cells = np.rint(self.grid.to_cell(np.asarray(ne, dtype=float))).astype(int)
+        r = max(int(math.ceil(radius_m / self.resolution_m)), 0)
+        lo, hi = np.maximum(cells.min(axis=0) - r, 0), np.minimum(cells.max(axis=0) + r, self.size_cells - 1)
+        if (lo > hi).any():
+            return 0
+        (c0, r0), (c1, r1) = lo, hi
+        inside = (cells[:, 0] >= c0) & (cells[:, 0] <= c1) & (cells[:, 1] >= r0) & (cells[:, 1] <= r1)
+        mark = np.zeros((r1 - r0 + 1, c1 - c0 + 1), np.uint8)
+        mark[cells[inside, 1] - r0, cells[inside, 0] - c0] = 1
+        if r > 0:
+            offsets = np.arange(-r, r + 1)
+            disc = (offsets[:, None] ** 2 + offsets[None, :] ** 2 <= (radius_m / self.resolution_m) ** 2).astype(np.uint8)
+            mark = cv2.dilate(mark, disc)
+        window = self._cells[r0 : r1 + 1, c0 : c1 + 1]
+        raise_to = (mark > 0) & (window < level + 1)
+        window[raise_to] = level + 1
+        if self._seen_t is not None:
+            self._seen_t[r0 : r1 + 1, c0 : c1 + 1][mark > 0] = t
+        return int(raise_to.sum())
+
     def encoded_view(self, camera: CameraModel, pose: Pose) -> np.ndarray:
         """The memory as `camera` at `pose` would see it, encoded (0 unknown, level+1)."""
         return render_from_ground(self._cells, self.grid, camera, pose)

@@ -23,6 +23,7 @@ from riskland.risk.expansion import RiskExpansion
 from riskland.risk.memory import MemoryUpdate, RiskMemory
 from riskland.risk.selection import Candidate, SpotSelector
 from riskland.risk.stabilizer import Stabilizer
+from riskland.risk.surface import SurfaceSample
 
 STAGES = ("memory_update", "local_view", "expansion", "selection", "stabilizer")
 _MIN_WORKING_WIDTH_PX = 32
@@ -99,9 +100,16 @@ class RiskPipeline:
         self.stabilizer.reset()
         self._kept_risk = None
 
-    def warm(self, risk: np.ndarray, pose: Pose, t: float) -> MemoryUpdate:
+    def warm(self, risk: np.ndarray, pose: Pose, t: float, surface: SurfaceSample | None = None) -> MemoryUpdate:
         """Fold a frame seen before the emergency into the map, choosing nothing."""
-        return self.memory.update(self.camera, pose, risk, t)
+        update = self.memory.update(self.camera, pose, risk, t)
+        self._fold_standing(update, surface, t)
+        return update
+
+    def _fold_standing(self, update: MemoryUpdate, surface: SurfaceSample | None, t: float) -> None:
+        """What the height cue saw standing up, raised where it stands (RiskMemory.raise_points)."""
+        if update.accepted and surface is not None and surface.standing.any():
+            self.memory.raise_points(surface.standing_ne, self.config.risk.high_level, surface.spacing_m, t)
 
     def working_scale(self, altitude_m: float) -> float:
         """The largest power-of-two scale whose ground sampling distance is no finer than the
@@ -131,8 +139,9 @@ class RiskPipeline:
         u, v = self.camera.ground_to_image(pose, kept_ne)
         return Spot(float(u), float(v), float(kept_ne[0]), float(kept_ne[1]), kept_cost, self._kept_risk)
 
-    def step(self, risk: np.ndarray, pose: Pose, t: float, require_safe: bool = True) -> FrameAssessment:
-        """Fold in one risk image seen from `pose` at time `t`, and choose the spot.
+    def step(self, risk: np.ndarray, pose: Pose, t: float, require_safe: bool = True, surface: SurfaceSample | None = None) -> FrameAssessment:
+        """Fold in one risk image seen from `pose` at time `t` (and what the height cue saw
+        standing up in it, where it stands), and choose the spot.
 
         `require_safe` False lets an unsafe best spot count towards consistency (the
         "descend on the best spot" policy)."""
@@ -146,6 +155,7 @@ class RiskPipeline:
             tick = now
 
         update = self.memory.update(self.camera, pose, risk, t)
+        self._fold_standing(update, surface, t)
         lap("memory_update")
         if not update.accepted:
             return FrameAssessment(t, False, update.reason, timings_ms=timings)

@@ -25,7 +25,7 @@ class HeightSummary:
     """One height estimate in four numbers, for the decision log."""
 
     known_share: float  # of the frame's pixels, those with a confident height
-    elevated_share: float  # of those, the ones standing at least height.elevated_m up
+    standing_share: float  # of those, the ones raised: standing height.elevated_m up, or a step
     baseline_m: float  # between the two views the parallax came from (0: a depth frame alone)
     ground_offset_m: float  # the fitted ground above the datum
 
@@ -33,11 +33,19 @@ class HeightSummary:
 @dataclass(frozen=True)
 class SurfaceSample:
     """The surface one estimate saw: `points` (n, 3) float32 of north, east and height above
-    the datum, each where its pixel's ray meets the surface, not where it meets the datum."""
+    the datum, each where its pixel's ray meets the surface, not where it meets the datum;
+    `standing` (n,) where the fusion raised them, and `spacing_m` between neighbours."""
 
     t: float
     points: np.ndarray
+    standing: np.ndarray
+    spacing_m: float
     summary: HeightSummary
+
+    @property
+    def standing_ne(self) -> np.ndarray:
+        """Where what stands up stands, (m, 2) north and east."""
+        return self.points[self.standing, :2]
 
 
 class SurfaceMemory:
