@@ -201,7 +201,7 @@ class RiskMemory:
         if not len(ne):
             return 0
         cells = np.rint(self.grid.to_cell(np.asarray(ne, dtype=float))).astype(int)
-        r = max(int(math.ceil(radius_m / self.resolution_m)), 0)
+        r = math.ceil(radius_m / self.resolution_m)
         lo, hi = np.maximum(cells.min(axis=0) - r, 0), np.minimum(cells.max(axis=0) + r, self.size_cells - 1)
         if (lo > hi).any():
             return 0
@@ -214,10 +214,12 @@ class RiskMemory:
             disc = (offsets[:, None] ** 2 + offsets[None, :] ** 2 <= (radius_m / self.resolution_m) ** 2).astype(np.uint8)
             mark = cv2.dilate(mark, disc)
         window = self._cells[r0 : r1 + 1, c0 : c1 + 1]
-        raise_to = (mark > 0) & (window < level + 1)
+        # A cell's time is when its own level was last seen: one already above `level` keeps its.
+        seen = (mark > 0) & (window <= level + 1)
+        raise_to = seen & (window < level + 1)
         window[raise_to] = level + 1
         if self._seen_t is not None:
-            self._seen_t[r0 : r1 + 1, c0 : c1 + 1][mark > 0] = t
+            self._seen_t[r0 : r1 + 1, c0 : c1 + 1][seen] = t
         return int(raise_to.sum())
 
     def encoded_view(self, camera: CameraModel, pose: Pose) -> np.ndarray:
