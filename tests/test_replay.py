@@ -36,6 +36,7 @@ def test_the_replayed_video_is_the_live_one(tmp_path: Path) -> None:
 
     config = Config()
     config = dataclasses.replace(config, log=dataclasses.replace(config.log, video=True))
+    gc.collect()  # what earlier tests left for the collector is no heap the daemon will hold
     heap = len(gc.get_objects())
 
     async def frozen(daemon: object) -> int:
